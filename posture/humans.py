@@ -274,6 +274,11 @@ class Human:
         return self.model.createData()
 
     @cached_property
+    def solver_cache(self) -> dict:
+        """Precomputations solvers keep per model (keys are the solvers' own tuples)."""
+        return {}
+
+    @cached_property
     def frame_names(self) -> tuple[str, ...]:
         """Names of every frame (links, joints and operational frames)."""
         return tuple(f.name for f in self.model.frames)
