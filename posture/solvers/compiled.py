@@ -43,6 +43,20 @@ from posture.task import Task
 #: installed and the joints are supported), ``native`` or ``numpy``.
 ENGINES = ("auto", "native", "numpy")
 
+#: First inner Kuhn-Tucker tolerance of the method of multipliers, divided by 10 at each
+#: outer iteration down to ``gtol``: inexact early subproblems, as in Conn, Gould and Toint's
+#: augmented-Lagrangian methods; the subproblem that meets the goals is then solved to
+#: ``gtol``. Measured on the reach suite: median 25 iterations instead of 29.5.
+INNER_GTOL = 1e-2
+#: Exact Hessian of a hard goal's ball term within this many tolerances of its target,
+#: Gauss-Newton beyond (measured: exact everywhere takes 40 iterations, this 25).
+EXACT_WITHIN = 50.0
+#: Least-squares multipliers at the start when every hard goal is within this many
+#: tolerances: a solved posture restarts at its Kuhn-Tucker point (one iteration instead of
+#: the 18 of a penalty detour). Further out the estimate is poor (measured: 35 iterations
+#: instead of 11 for warm starts 2 cm away).
+ESTIMATE_WITHIN = 50.0
+
 _LWA = pin.LOCAL_WORLD_ALIGNED
 
 
@@ -83,7 +97,6 @@ class CompiledTask:
         self.lower = human.lower[self.idx].copy()
         self.upper = human.upper[self.idx].copy()
         idx = self.idx
-        n = idx.size
         # Quadratic joint costs: f = sum_i w_i(d_i) d_i^2 with d = x - c.
         self.quad: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         for term in task.bound_costs:
@@ -108,11 +121,10 @@ class CompiledTask:
         self.hard = [(human.frame_id(g.frame), g.target.copy()) for g in task.hard_goals]
         self.radius = [shrink * g.tolerance for g in task.hard_goals]
         self.tolerance = [g.tolerance for g in task.hard_goals]
-        self.exact_within = [50.0 * g.tolerance for g in task.hard_goals]
+        self.exact_within = [EXACT_WITHIN * g.tolerance for g in task.hard_goals]
         self.lam = [np.zeros(3) for _ in self.hard]
         self.mu = 0.0
         self.evaluations = 0
-        self._upper = np.triu(np.ones((n, n), dtype=bool))
         self._eye3 = np.eye(3)
 
     def native_problem(self) -> tuple | None:
@@ -188,7 +200,8 @@ class CompiledTask:
         # entry (a, b), a <= b, is w_a . (J_b x v) = -w_a . (skew(v) J_b).
         skew = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
         m = -(jac[3:].T @ (skew @ jac[:3]))
-        return np.where(self._upper, m, m.T)
+        upper = np.triu(np.ones(m.shape, dtype=bool))
+        return np.where(upper, m, m.T)
 
     def __call__(self, x: np.ndarray, hessian: bool = False):  # noqa: ANN204
         """Merit value, gradient (n,) and, with ``hessian``, the Hessian (n, n)."""
@@ -436,6 +449,8 @@ def solve_compiled(
             quad,
             tolerance,
             work,
+            INNER_GTOL,
+            ESTIMATE_WITHIN,
         )
         merit.evaluations += int(evaluations)
         res = NewtonResult(
@@ -466,11 +481,37 @@ def solve_compiled(
         closest = NewtonResult(reach.x, f, g, reach.status, reach.iterations, merit.evaluations)
         return closest, False, outer, total
     merit.lam = [np.zeros(3) for _ in merit.hard]
-    res2, feasible2, outer2, total2 = _multipliers(merit, reach.x, inner, gtol, penalty, max_outer)
+    res2, feasible2, outer2, total2 = _multipliers(
+        merit, reach.x, inner, gtol, penalty, max_outer, estimate=False
+    )
     total += total2
     if feasible2 or res is None or not feasible:
         return res2, feasible2, outer + outer2, total
     return res, feasible, outer, total
+
+
+def _worst(merit: CompiledTask, x: np.ndarray) -> float:
+    """Largest hard-goal error at x, in tolerances."""
+    raw = merit.errors(x)
+    return max(float(np.linalg.norm(r)) / t for r, t in zip(raw, merit.tolerance, strict=True))
+
+
+def _estimate_multipliers(merit: CompiledTask, x: np.ndarray) -> None:
+    """Least-squares multipliers at x: min |Z^T (grad f + J^T lam)| (native twin)."""
+    lam, mu = merit.lam, merit.mu
+    merit.lam, merit.mu = [np.zeros(3) for _ in merit.hard], 0.0
+    _, g, _ = merit(x)
+    merit.lam, merit.mu = lam, mu
+    held = ((x <= merit.lower) & (g > 0.0)) | ((x >= merit.upper) & (g < 0.0))
+    rows = np.vstack([merit._frame(fid)[1][:3] for fid, _ in merit.hard])
+    rows[:, held] = 0.0
+    normal = rows @ rows.T + 1e-12 * np.eye(rows.shape[0])
+    try:
+        np.linalg.cholesky(normal)
+    except np.linalg.LinAlgError:
+        return
+    sol = -np.linalg.solve(normal, rows @ g)
+    merit.lam = [sol[3 * k : 3 * k + 3] for k in range(len(merit.hard))]
 
 
 def _multipliers(
@@ -480,6 +521,7 @@ def _multipliers(
     gtol: float,
     penalty: float,
     max_outer: int,
+    estimate: bool = True,
 ) -> tuple[NewtonResult, bool, int, int]:
     """The method of multipliers with projected-Newton inner solves."""
     merit.mu = penalty
@@ -488,12 +530,20 @@ def _multipliers(
     total = 0
     stalled, last_worst = 0, math.inf
     best: tuple[float, NewtonResult] | None = None
+    tol = max(gtol, INNER_GTOL)
+    if estimate and _worst(merit, x) <= ESTIMATE_WITHIN:
+        _estimate_multipliers(merit, x)
     for outer in range(1, max_outer + 1):
-        res = projected_newton(merit, x, max_iterations, gtol)
+        res = projected_newton(merit, x, max_iterations, tol)
         total += res.iterations
+        worst = _worst(merit, res.x)
+        if worst <= 1.0 and res.status != "max_iterations" and tol > gtol:
+            res = projected_newton(merit, res.x, max_iterations, gtol)
+            total += res.iterations
+            worst = _worst(merit, res.x)
+        tol = max(gtol, 0.1 * tol)
         x = res.x
         raw = merit.errors(x)
-        worst = max(float(np.linalg.norm(r)) / t for r, t in zip(raw, merit.tolerance, strict=True))
         if best is None or worst < best[0]:
             best = (worst, res)
         # An unreachable goal: the penalty grows but the error no longer shrinks.

@@ -551,6 +551,58 @@ def _worst_error(x, model, goals, work, tolerance):  # noqa: ANN001, ANN202
 
 
 @_jit
+def _estimate_multipliers(x, lo, hi, model, goals, quad, work, lam):  # noqa: ANN001, ANN202
+    """Least-squares multipliers of the hard goals at x: min |Z^T (grad f + J^T lam)|.
+
+    ``f`` is the objective without the hard goals (soft goals and costs), J stacks the hard
+    goals' position Jacobians and Z keeps the joints no bound holds. At a solution this is
+    the exact multiplier, so a warm start from a solved posture needs no penalty detour.
+    Returns False (lam untouched) if J Z^T is rank-deficient.
+    """
+    var, kind = model[5], model[1]
+    frame_joint, frame_offset, ancestor = model[7], model[8], model[9]
+    hard = goals[2]
+    o_rot, o_pos, o_axis, pos, jac = work[0], work[1], work[2], work[3], work[4]
+    n = x.shape[0]
+    zero = np.zeros_like(lam)
+    g = np.empty(n)
+    h = np.empty((1, 1))
+    _merit(x, False, 0, model, goals, quad, zero, 0.0, work, g, h)  # leaves the FK in work
+    rows = np.zeros((3 * hard.shape[0], n))
+    count = 0
+    for k in range(hard.shape[0]):
+        if not hard[k]:
+            continue
+        _frame_jacobian(
+            k, var, kind, frame_joint, frame_offset, ancestor, o_rot, o_pos, o_axis, pos, jac
+        )
+        for a in range(3):
+            for v in range(n):
+                held = (x[v] <= lo[v] and g[v] > 0.0) or (x[v] >= hi[v] and g[v] < 0.0)
+                rows[count + a, v] = 0.0 if held else jac[a, v]
+        count += 3
+    normal = np.zeros((count, count))
+    rhs = np.zeros(count)
+    for a in range(count):
+        for v in range(n):
+            rhs[a] += rows[a, v] * g[v]
+        for b in range(count):
+            for v in range(n):
+                normal[a, b] += rows[a, v] * rows[b, v]
+        normal[a, a] += 1e-12
+    sol = np.empty(count)
+    if not _cholesky_solve(normal, rhs, sol):
+        return False
+    count = 0
+    for k in range(hard.shape[0]):
+        if hard[k]:
+            for a in range(3):
+                lam[k, a] = sol[count + a]
+            count += 3
+    return True
+
+
+@_jit
 def _multipliers(
     x0,
     lo,
@@ -566,6 +618,8 @@ def _multipliers(
     lam,
     work,
     counter,
+    loose,
+    estimate,
 ):  # noqa: ANN001, ANN202, E501
     """compiled._multipliers; returns (x, f, status, feasible, outer, iterations)."""
     radius = goals[3]
@@ -582,12 +636,35 @@ def _multipliers(
     best_f = 0.0
     best_status = 1
     outer = 0
+    tol = max(gtol, loose)
+    if estimate > 0.0 and _worst_error(x, model, goals, work, tolerance) <= estimate:
+        _estimate_multipliers(x, lo, hi, model, goals, quad, work, lam)
     for outer in range(1, max_outer + 1):
         x, f, status, its = _projected_newton(
-            x, lo, hi, max_iterations, gtol, 1e-4, 0, model, goals, quad, lam, mu, work, counter
+            x, lo, hi, max_iterations, tol, 1e-4, 0, model, goals, quad, lam, mu, work, counter
         )
         total += its
         worst = _worst_error(x, model, goals, work, tolerance)
+        if worst <= 1.0 and status != 1 and tol > gtol:
+            x, f, status, its = _projected_newton(
+                x,
+                lo,
+                hi,
+                max_iterations,
+                gtol,
+                1e-4,
+                0,
+                model,
+                goals,
+                quad,
+                lam,
+                mu,
+                work,
+                counter,
+            )
+            total += its
+            worst = _worst_error(x, model, goals, work, tolerance)
+        tol = max(gtol, 0.1 * tol)
         if worst < best_worst:
             best_worst, best_x, best_f, best_status = worst, x.copy(), f, status
         stalled = stalled + 1 if worst > 1.0 and worst >= 0.95 * last_worst else 0
@@ -631,6 +708,8 @@ def solve(
     quad,
     tolerance,
     work,
+    loose,
+    estimate,
 ):  # noqa: ANN001, ANN201, E501
     """compiled.solve_compiled in one compiled call.
 
@@ -672,6 +751,8 @@ def solve(
             lam,
             work,
             counter,
+            loose,
+            estimate,
         )
         if first:
             return x1, f1, s1, True, outer, total, counter[0]
@@ -704,6 +785,8 @@ def solve(
         lam,
         work,
         counter,
+        loose,
+        0.0,
     )
     total += total2
     return x2, f2, s2, second, outer + outer2, total, counter[0]

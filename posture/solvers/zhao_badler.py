@@ -64,7 +64,7 @@ def _constraints(problem: ReducedProblem) -> LinearConstraints:
 def run_local(
     problem: ReducedProblem,
     x0: np.ndarray,
-    constraints: LinearConstraints,
+    constraints: LinearConstraints | None,
     max_iterations: int,
     gtol: float,
     feasibility_first: bool = False,
@@ -77,6 +77,8 @@ def run_local(
         )
         status = res.status if feasible else "infeasible"
         return _Run(res.x, status, feasible, iterations, fused.evaluations, outer)
+    if constraints is None:
+        constraints = _constraints(problem)
     inner = ProjectionOptions(max_iterations=max_iterations, gtol=gtol, update="bfgs")
     if not problem.task.hard_goals and problem.task.clearance is None:
         merit = MeritFunction(problem, 1.0)
@@ -161,7 +163,8 @@ def solve_projection(
         raise InvalidInput(f"strategy: '{strategy}' is not one of {', '.join(STRATEGIES)}")
     t0 = time.perf_counter()
     problem = ReducedProblem(task, q0)
-    constraints = _constraints(problem)
+    # The fused path needs no constraint object; the generic one builds it in run_local.
+    constraints = None
     x0 = problem.start(q0)
     candidates = [x0]
     if strategy != "local" and starts > 1:
