@@ -10,6 +10,7 @@ schema is validated with pydantic (see ``docs/task-files.md``).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import sys
@@ -245,7 +246,12 @@ class Task:
         """A copy whose goal ``index`` has a new target point (for sweeps and viewers)."""
         goals = list(self.goals)
         goals[index] = goals[index].replace(target=np.asarray(target, dtype=float))
-        return self.replace(goals=tuple(goals))
+        # Only a target changes: the frames, chains, active joints, bound costs and
+        # obstacles stay valid, so skip re-validating them (a study solves one task per
+        # target; the full __post_init__ cost as much as the solve).
+        twin = copy.copy(self)
+        object.__setattr__(twin, "goals", tuple(goals))
+        return twin
 
     # Evaluation --------------------------------------------------------------------------
 

@@ -231,3 +231,23 @@ def test_solver_strategy_is_checked_against_the_method() -> None:
     with pytest.raises(TaskFileError) as info:
         Task.from_dict({**BASE, "solver": {"method": "projection", "strategy": "weighted"}})
     assert info.value.field == "solver.strategy" and "multistart" in str(info.value)
+
+
+def test_with_goal_target_changes_only_that_target(full_body) -> None:
+    goals = (
+        PositionGoal(frame="right_grip", target=[0.4, -0.2, 0.2], hard=True),
+        PositionGoal(frame="left_grip", target=[0.3, 0.3, 0.0], weight=2.0),
+    )
+    task = Task(human=full_body, goals=goals, costs=(DiscomfortCost(),))
+    moved = task.with_goal_target(1, [0.5, 0.1, 0.3])
+    np.testing.assert_array_equal(moved.goals[1].target, [0.5, 0.1, 0.3])
+    np.testing.assert_array_equal(task.goals[1].target, [0.3, 0.3, 0.0])  # original intact
+    assert moved.goals[0] is task.goals[0] and moved.goals[1].weight == 2.0
+    np.testing.assert_array_equal(moved.active, task.active)
+    assert moved.hard_goals == (task.goals[0],)
+    # The copy evaluates like a task built from scratch with that target.
+    fresh = task.replace(goals=(goals[0], goals[1].replace(target=np.array([0.5, 0.1, 0.3]))))
+    q = full_body.neutral
+    assert moved.evaluate(q).objective == pytest.approx(fresh.evaluate(q).objective, rel=1e-12)
+    with pytest.raises(InvalidInput, match="target"):
+        task.with_goal_target(0, [0.1, float("nan"), 0.0])

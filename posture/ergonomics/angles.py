@@ -400,8 +400,19 @@ class BodyAngles:
 # Geometry ---------------------------------------------------------------------------------------
 
 
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    # np.cross costs ~20 us on 3-vectors (axis handling); scores run once per study target.
+    return np.array(
+        [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+    )
+
+
+def _norm(v: np.ndarray) -> float:
+    return math.sqrt(float(v @ v))
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
-    n = float(np.linalg.norm(v))
+    n = _norm(v)
     return v / n if n > 1e-12 else v
 
 
@@ -411,7 +422,7 @@ def _asin(x: float) -> float:
 
 def _angle(u: np.ndarray, v: np.ndarray) -> float:
     # atan2 of |u x v| and u . v keeps full precision near 0 and pi, unlike acos.
-    return math.atan2(float(np.linalg.norm(np.cross(u, v))), float(np.dot(u, v)))
+    return math.atan2(_norm(_cross(u, v)), float(u @ v))
 
 
 def twist_angle(rotation: np.ndarray, axis: npt.ArrayLike) -> float:
@@ -484,13 +495,13 @@ class _Calibration:
             assert fr.left_arm is not None  # BodyFrames guarantees one arm
             across = pos[fr.left_arm.shoulder] - pos[fr.thorax]
         left = across - np.dot(across, _Z) * _Z
-        if np.linalg.norm(left) < 1e-6:
+        if _norm(left) < 1e-6:
             raise HumanModelError(
                 "the reference posture has the shoulders on a vertical line; it must be "
                 "upright standing (see BodyFrames.reference)"
             )
         left = _unit(left)
-        return np.column_stack([np.cross(left, _Z), left, _Z])
+        return np.column_stack([_cross(left, _Z), left, _Z])
 
     def evaluate(self, human: Human, q: np.ndarray) -> BodyAngles:
         pos, rot = self._kinematics(q)
@@ -599,10 +610,10 @@ def _axial(rel: np.ndarray) -> float:
 def _trunk(pelvis: np.ndarray, thorax: np.ndarray) -> TrunkAngles:
     # The pelvis's heading, levelled: the sagittal plane the trunk inclination is read in.
     forward = pelvis[:, 0] - np.dot(pelvis[:, 0], _Z) * _Z
-    if np.linalg.norm(forward) < 1e-6:  # pelvis pitched 90 deg: fall back on its up axis
+    if _norm(forward) < 1e-6:  # pelvis pitched 90 deg: fall back on its up axis
         forward = pelvis[:, 2] - np.dot(pelvis[:, 2], _Z) * _Z
     forward = _unit(forward)
-    left = np.cross(_Z, forward)
+    left = _cross(_Z, forward)
     up = thorax[:, 2]
     return TrunkAngles(
         flexion=math.atan2(float(up @ forward), float(up @ _Z)),
