@@ -16,12 +16,11 @@ Gamma_joint-limit:
 - Gamma_motion (eq. 31) = J^T Lambda (F*_m - Jdot qdot) + b(q, qdot) + g(q): the operational
   space dynamics of eqs. 4-6, with Lambda = (J A^-1 J^T)^-1, mu = Jbar^T b - Lambda Jdot qdot,
   p = Jbar^T g, written in joint space (A from ``pin.crba``, b + g from
-  ``pin.nonLinearEffects``, g from ``pin.computeGeneralizedGravity``, Jdot qdot from the
-  frame's classical acceleration at zero joint acceleration). The task is the end
-  effector's position (3 coordinates); an arm with more joints is redundant, and its null
-  space (N^T = I - J^T Jbar^T, Khatib's dynamically consistent projection, an extension
-  the 1986 paper only cites) gets a damping torque, N^T A (-k_null qdot - k_rest (q - q0)),
-  so that the self-motion settles.
+  ``pin.nonLinearEffects``). The task is the end effector's position (3 coordinates); an arm
+  with more joints is redundant, and its null space (N^T = I - J^T Jbar^T, Khatib's
+  dynamically consistent projection, an extension the 1986 paper only cites) gets a damping
+  torque, N^T A (-k_null qdot - k_rest (q - q0)), so that the self-motion settles. Near a
+  singular posture (the straight arm) Lambda is damped (:func:`kinetic_energy_matrix`).
 - Gamma_obstacles (eqs. 18, 20, 23-25): every (protected link, primitive) pair within
   margin + rho_0 contributes J_m^T Lambda_m F* with F* = -dU/drho n the FIRAS force on the
   link's closest point m. Lambda_m is the effective mass of m along n,
@@ -32,9 +31,35 @@ Gamma_joint-limit:
   barrier continues quadratically below the distance where its stiffness would outrun the
   integration step (:func:`stable_rho_min`). With ``avoidance = "null_space"`` the forces
   act through the end effector's null space only.
-- Gamma_joint-limit (eqs. 27-29): A gamma, with gamma the joint forces of
-  :class:`posture.costs.JointLimitBarrier` (used as joint accelerations, so that one gain
-  suits a human arm and a robot).
+- Gamma_joint-limit (eqs. 27-29): joint forces gamma_i of
+  :class:`posture.costs.JointLimitBarrier`, each on its own joint (Gamma_i = m_i gamma_i,
+  m_i = 1 / (A^-1)_ii the joint's effective inertia, so that gamma is the acceleration the
+  force gives the joint and one gain suits a human arm and a robot). With
+  ``joint_limits = "null_space"`` (the default) they are first a task of the null space:
+  null-space torques N^T A z give the barrier joints the accelerations gamma as far as
+  the self-motion can, and the end effector does not feel them; only what the
+  self-motion cannot do (a joint the reach itself drives into its limit) is applied as
+  eq. 30's direct torque, and the end effector yields (it may stop short of the goal: a
+  local minimum). ``"direct"`` adds them all to eq. 30 as the paper does.
+
+Why not A gamma (the barrier accelerations mapped through the whole mass matrix): that
+torque gives the barrier joint its acceleration while holding every other joint still, so
+the end effector gets J gamma in full. In a reach from ``full_body``'s neutral posture the
+wrist's barrier pushed the hand forward along its path that way (up to +1.1 m/s^2 along
+the velocity), and the velocity servo, correcting at the rate k_v, let the speed reach
+1.47 V_max. The joint's own force lets the rest of the arm take its reaction: in the same
+postures it moved the hand 3 times less, and against its velocity. A gamma is also no
+potential's gradient: it kept the self-motion of limit-bound arms going (the hand wandered
+away from the goal for seconds).
+
+At a fixed servo rate the decoupling of eq. 6 is made to hold over each servo period: the
+step ends at q+ = q + dt qdot+ (semi-implicit Euler), where the end effector's velocity is
+J(q+) qdot+, so eq. 31 uses J+ = J(q+) (predicted with the last step's acceleration) and
+the period's mean Jdot qdot, (J+ - J) qdot / dt; with J and the instantaneous Jdot qdot the
+velocity servo integrated an O(dt) error into a speed 0.2-0.5 % above V_max. Then
+xdot+ = (1 - k_v dt) xdot + k_v dt nu xdot_d, a convex combination (k_v dt <= 1) of the
+speed and a desired velocity of norm <= V_max, and the speed cannot exceed V_max outside
+the regions of influence (up to the prediction of q+).
 
 Joints outside the moving set are locked (their rows of the dynamics are dropped). The
 equations are integrated with semi-implicit Euler at a fixed servo rate (225 Hz, the paper's),
@@ -62,7 +87,7 @@ from scipy.linalg import cho_factor, cho_solve
 from posture.costs.joint_limit_barrier import JointLimitBarrier
 from posture.exceptions import InvalidInput, PostureError, TaskFileError
 from posture.goals.goal import as_vector
-from posture.humans import Human
+from posture.humans import Human, Kinematics
 from posture.obstacles.compound import Obstacle
 from posture.obstacles.links import Link, LinkSet, default_links
 from posture.obstacles.potentials import firas
@@ -70,6 +95,10 @@ from posture.obstacles.potentials import firas
 #: Ways the run can end.
 STATUSES = ("reached", "local_minimum", "timeout", "diverged", "interrupted")
 AVOIDANCE = ("direct", "null_space")
+JOINT_LIMITS = ("null_space", "direct")
+#: Damping of the null-space joint-limit task: a barrier joint the self-motion moves less
+#: than this (per unit of its own acceleration) is left to the direct torque of eq. 30.
+_NULL_DAMPING = 0.1
 
 
 @dataclass(frozen=True)
@@ -107,8 +136,15 @@ class MotionSettings:
             effector deviates inside the regions of influence) or ``"null_space"`` (the
             FIRAS forces act through the end effector's null space only: the hand keeps
             its straight line and the rest of a redundant arm makes way; a link that
-            cannot make way without moving the hand is then not protected). Joint-limit
-            torques are always direct.
+            cannot make way without moving the hand is then not protected).
+        joint_limits: ``"null_space"`` (the joint-limit forces of eqs. 27-29 act through
+            the self-motion as far as it reaches them, the rest directly: the end effector
+            keeps its line and speed unless the reach itself drives a joint into its
+            limit) or ``"direct"`` (eq. 30: all of them added to the torque, as the paper
+            does for its non-redundant arm).
+        max_condition: Largest eigenvalue ratio of J A^-1 J^T inverted exactly for Lambda;
+            beyond it Lambda is damped (:func:`kinetic_energy_matrix`), so that a reach
+            toward the workspace boundary stalls instead of diverging.
         record_every: Record one servo step in this many.
     """
 
@@ -130,6 +166,8 @@ class MotionSettings:
     stall_time: float = 0.5
     stall_progress: float = 1e-3
     avoidance: str = "direct"
+    joint_limits: str = "null_space"
+    max_condition: float = 200.0
     record_every: int = 1
 
     def __post_init__(self) -> None:
@@ -149,7 +187,7 @@ class MotionSettings:
         )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("avoidance", "record_every"):
+            if f.name in ("avoidance", "joint_limits", "record_every"):
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise InvalidInput(f"{f.name}: expected a number, got {value!r}")
@@ -164,6 +202,12 @@ class MotionSettings:
             raise InvalidInput(
                 f"avoidance: '{self.avoidance}' is not one of {', '.join(AVOIDANCE)}"
             )
+        if self.joint_limits not in JOINT_LIMITS:
+            raise InvalidInput(
+                f"joint_limits: '{self.joint_limits}' is not one of {', '.join(JOINT_LIMITS)}"
+            )
+        if self.max_condition < 1.0:
+            raise InvalidInput(f"max_condition: must be >= 1, got {self.max_condition:g}")
         if not isinstance(self.record_every, int) or self.record_every < 1:
             raise InvalidInput(f"record_every: expected an integer >= 1, got {self.record_every!r}")
         if self.joint_rho_min >= self.joint_rho_0:
@@ -502,6 +546,37 @@ def stable_rho_min(eta: float, rho_0: float, dt: float) -> float:
     return hi
 
 
+def kinetic_energy_matrix(
+    inverse: npt.ArrayLike, max_condition: float = 200.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lambda = (J A^-1 J^T)^-1 of eq. 4, damped where J A^-1 J^T is near singular.
+
+    Near a singular posture (the straight arm) Lambda grows without bound along the
+    direction the end effector can hardly move in, and so would the torques of a finite
+    F* there. Eigenvalues l of J A^-1 J^T below l_max / ``max_condition`` are inverted
+    with the damping of damped least squares, l / (l^2 + lambda^2), lambda^2 = l_0^2 - l^2
+    (so l / l_0^2: continuous at l_0, 0 in a lost direction); elsewhere Lambda is exact.
+
+    Args:
+        inverse: J A^-1 J^T, (m, m) [1/kg].
+        max_condition: Largest eigenvalue ratio inverted exactly.
+
+    Returns:
+        The damped Lambda and the exact pseudo-inverse (for the null-space projector),
+        both (m, m) [kg].
+    """
+    values, vectors = np.linalg.eigh(np.asarray(inverse, dtype=float))
+    top = float(values.max()) if values.size else 0.0
+    if top <= 0.0:
+        zero = np.zeros_like(vectors)
+        return zero, zero
+    values = np.maximum(values, 0.0)
+    floor = top / max_condition
+    damped = np.where(values >= floor, 1.0 / np.maximum(values, floor), values / floor**2)
+    exact = np.where(values > 1e-12 * top, 1.0 / np.maximum(values, 1e-12 * top), 0.0)
+    return (vectors * damped) @ vectors.T, (vectors * exact) @ vectors.T
+
+
 class _Simulation:
     """One run of the reach motion (state and the servo loop)."""
 
@@ -585,6 +660,7 @@ class _Simulation:
         )
         self.q = self.q.copy()
         self.q[a] = inside
+        self._qdd = np.zeros(a.size)  # the last step's joint accelerations
 
     def _check_start(self) -> None:
         kin = self.human.kinematics(self.q)
@@ -715,39 +791,88 @@ class _Simulation:
         self, q: np.ndarray, qd: np.ndarray, t: float
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[float]]:
         """Gamma of eq. 30 at (q, qdot, t), the end effector's position and velocity."""
-        s, model, data, a = self.settings, self.model, self.data, self.active
+        s, model, data, a, dt = self.settings, self.model, self.data, self.active, self.settings.dt
         kin = self.human.kinematics(q)
         jac = kin.jacobian(self.frame_id)[:3, a]
         x = kin.position(self.frame_id).copy()
         xd = jac @ qd[a]
-        # Jdot qdot: the frame's classical acceleration at zero joint acceleration.
-        pin.forwardKinematics(model, data, q, qd, np.zeros(model.nv))
-        jdqd = pin.getFrameClassicalAcceleration(
-            model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED
-        ).linear
+        # The servo period's kinematics: the step ends at q+ = q + dt qdot+ (semi-implicit
+        # Euler), where the end effector's velocity is J(q+) qdot+. Decoupling it over the
+        # period, J(q+) qdot+ = xdot + dt F*, takes J+ = J(q+) and the period's mean
+        # Jdot qdot, (J+ - J) qdot / dt, in eq. 31 (their dt -> 0 limits: J, Jdot qdot).
+        # q+ is predicted with the last step's acceleration (an O(dt^2) change of q).
+        q_next = q.copy()
+        q_next[a] += dt * qd[a] + dt * dt * self._qdd
+        jac_next = pin.computeFrameJacobian(
+            model, data, q_next, self.frame_id, pin.LOCAL_WORLD_ALIGNED
+        )[:3, a]
+        drift = (jac_next - jac) @ qd[a] / dt  # (3,) [m/s^2]
         mass = pin.crba(model, data, q)
         mass = np.triu(mass) + np.triu(mass, 1).T
         self._mass = mass[np.ix_(a, a)]
         self._factor = cho_factor(self._mass)
         nle = pin.nonLinearEffects(model, data, q, qd)[a]
-        gravity = pin.computeGeneralizedGravity(model, data, q)[a]
         self._nle = nle
-        coriolis = nle - gravity
-        ainv_jt = cho_solve(self._factor, jac.T)  # A^-1 J^T, (n, 3)
-        lam = np.linalg.inv(jac @ ainv_jt + 1e-10 * np.eye(3))  # eq. 4's Lambda
-        jbar = ainv_jt @ lam  # dynamically consistent inverse, (n, 3)
-        null_t = np.eye(a.size) - jac.T @ jbar.T  # N^T
+        ainv_jt = cho_solve(self._factor, jac_next.T)  # A^-1 J^T, (n, 3)
+        lam, lam_pinv = kinetic_energy_matrix(jac_next @ ainv_jt, s.max_condition)
+        # N^T = I - J^T Jbar^T (dynamically consistent: J A^-1 N^T = 0), from the exact
+        # pseudo-inverse, which stays a projector where J loses rank.
+        null_t = np.eye(a.size) - jac_next.T @ (ainv_jt @ lam_pinv).T
+        tau_obst, clear = self._obstacle_torques(kin, t, null_t)
+        tau_limits = self._limit_torques(kin, null_t, ainv_jt, lam_pinv, jac_next)
         # Eqs. 13-15: the velocity-limited straight-line servo.
         xdot_d = (s.k_p / s.k_v) * (self.goal - x)
         norm = float(np.linalg.norm(xdot_d))
         nu = 1.0 if norm <= s.v_max else s.v_max / norm
         force = -s.k_v * (xd - nu * xdot_d)
-        # Eq. 31 (mu and p of eqs. 4-6 folded in with the null-space gravity share).
-        tau_motion = jac.T @ (lam @ (force - jdqd)) + coriolis + gravity
+        # Eq. 31: Lambda (F* - Jdot qdot) + mu + p in joint space, b + g = nonLinearEffects.
+        tau_motion = jac_next.T @ (lam @ (force - drift)) + nle
         rest = s.rest_stiffness * (q[a] - self.q[a]) if s.rest_stiffness else 0.0
         tau_motion += null_t @ (self._mass @ (-s.null_damping * qd[a] - rest))
-        # Eqs. 18, 20, 23-25: FIRAS forces on the protected links.
-        tau_obst = np.zeros(a.size)
+        return tau_motion + tau_obst + tau_limits, x, xd, clear
+
+    def _limit_torques(
+        self,
+        kin: Kinematics,
+        null_t: np.ndarray,
+        ainv_jt: np.ndarray,
+        lam_pinv: np.ndarray,
+        jac: np.ndarray,
+    ) -> np.ndarray:
+        """Gamma_joint-limit (eqs. 27-29) for the barrier's gamma as joint accelerations, (n,).
+
+        The self-motion's share: null-space torques N^T A z, whose joint accelerations
+        N z match gamma on the barrier joints in the damped least-squares sense (damping
+        ``_NULL_DAMPING``: a joint whose row of N is much shorter, one the self-motion
+        hardly moves, is mostly left out rather than bought with a violent self-motion);
+        the rest, gamma - N z on those joints, as each joint's own force (eq. 30).
+        """
+        s, a = self.settings, self.active
+        gamma = self.barrier.joint_forces(kin)[a]
+        if not np.any(gamma):
+            return np.zeros(a.size)
+        # Eq. 30's joint-limit torque acts on its own joint (a diagonal Gamma), scaled by the
+        # joint's effective inertia 1 / (A^-1)_ii so that gamma is the acceleration it
+        # gives the joint, whatever the model's masses.
+        inertia = 1.0 / np.diag(cho_solve(self._factor, np.eye(a.size)))
+        if s.joint_limits == "direct":
+            return inertia * gamma
+        rows = np.flatnonzero(gamma)
+        # Joint accelerations that null-space torques N^T A z give: N z, N = I - Jbar J.
+        null = np.eye(a.size) - ainv_jt @ lam_pinv @ jac
+        sub = null[rows]  # (k, n)
+        gram = sub @ sub.T + _NULL_DAMPING**2 * np.eye(rows.size)
+        z = sub.T @ np.linalg.solve(gram, gamma[rows])
+        remainder = np.zeros(a.size)
+        remainder[rows] = gamma[rows] - sub @ z
+        return null_t @ (self._mass @ z) + inertia * remainder
+
+    def _obstacle_torques(
+        self, kin: Kinematics, t: float, null_t: np.ndarray
+    ) -> tuple[np.ndarray, list[float]]:
+        """Eqs. 18, 20, 23-25: FIRAS torques on the protected links, and their clearances."""
+        s, a = self.settings, self.active
+        tau = np.zeros(a.size)
         clear = []
         for obstacle, protected, rho_min in zip(
             self.obstacles, self.protected, self.rho_min, strict=True
@@ -774,15 +899,14 @@ class _Simulation:
                 if inv_mass < 1e-9:
                     continue  # the moving joints cannot move this point along n
                 # Effective mass of the PSP along n: F* is the PSP's acceleration (eq. 20).
-                tau_obst += jn * (-slope / inv_mass)
+                tau += jn * (-slope / inv_mass)
             clear.append(nearest)
-        # Eqs. 27-29: joint-limit forces, as joint accelerations.
-        tau_limits = self._mass @ self.barrier.joint_forces(kin)[a]
-        return tau_motion + tau_obst + tau_limits, x, xd, clear
+        return tau, clear
 
     def _accelerations(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Forward dynamics of the moving joints: A qdd = Gamma - b - g."""
-        return cho_solve(self._factor, tau - self._nle)
+        self._qdd = cho_solve(self._factor, tau - self._nle)
+        return self._qdd
 
     def _trajectory(self, rec: dict[str, list[Any]], status: str, message: str) -> Trajectory:
         human = self.human

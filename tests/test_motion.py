@@ -12,6 +12,7 @@ from posture.humans import example_robot_data_file, load_human
 from posture.motion import (
     MotionSettings,
     Trajectory,
+    kinetic_energy_matrix,
     motion_settings_from_spec,
     simulate_reach,
     simulate_task,
@@ -78,6 +79,86 @@ def test_free_reach_is_straight_and_speed_limited(full_body, free):
     # Locked joints do not move.
     locked = [i for i, name in enumerate(full_body.joint_names) if name not in ARM]
     assert np.all(free.q[:, locked] == free.q[0, locked])
+
+
+#: Goals in front of the body for reaches from the hanging arm (the hand starts by the thigh).
+FRONT_GOALS = {"chest height": [0.45, -0.25, 0.35], "waist height": [0.4, -0.2, 0.1]}
+
+
+@pytest.mark.parametrize("joints", [ARM, None], ids=["arm", "whole chain"])
+@pytest.mark.parametrize("goal", FRONT_GOALS.values(), ids=FRONT_GOALS.keys())
+def test_reach_from_the_hanging_arm_keeps_the_speed_limit(full_body, goal, joints):
+    """From full_body's neutral posture a wrist nears its limit on the way (eqs. 27-29).
+
+    Its joint-limit force must not push the hand past V_max (it did, by up to 47 %, when
+    the barrier's accelerations went through the whole mass matrix), and the decoupling
+    over each servo period keeps the integration from adding to the speed.
+    """
+    neutral = full_body.neutral
+    assert full_body.frame_position(neutral, "right_grip")[2] < -0.3  # the arm hangs
+    motion = simulate_reach(full_body, "right_grip", goal, joints=joints)
+    assert motion.reached, motion.message
+    assert 0.95 * V_MAX < motion.max_speed <= 1.001 * V_MAX
+    assert motion.limits_held()
+    assert motion.check() == []
+    # A barrier acted: some moving joint came within rho_0 of a limit ...
+    idx = [full_body.joint_index(j) for j in motion.active_joints]
+    lower, upper = full_body.lower[idx], full_body.upper[idx]
+    gap = np.minimum(motion.q[:, idx] - lower, upper - motion.q[:, idx]).min()
+    assert 0.0 < gap < 0.5 * MotionSettings().joint_rho_0
+    # ... through the self-motion: the hand kept (nearly) its straight line.
+    assert motion.path_deviation() < 4e-3
+
+
+def test_direct_joint_limits_also_keep_the_speed_but_bend_the_path(full_body):
+    """Eq. 30 as the paper writes it: each joint's own limit force, added to the torque."""
+    goal = FRONT_GOALS["chest height"]
+    direct = simulate_reach(
+        full_body, "right_grip", goal, joints=ARM, settings=MotionSettings(joint_limits="direct")
+    )
+    assert direct.reached and direct.limits_held()
+    assert direct.max_speed <= 1.001 * V_MAX
+    through_null = simulate_reach(full_body, "right_grip", goal, joints=ARM)
+    assert direct.path_deviation() > 2.0 * through_null.path_deviation()
+
+
+def test_a_joint_the_reach_drives_into_its_limit_holds(full_body):
+    """Without the wrist, a goal near the shoulder needs more elbow flexion than it has.
+
+    The self-motion cannot help (the elbow angle is set by the hand's distance to the
+    shoulder): the elbow's limit force acts directly, the hand stops short, and the run
+    reports a local minimum, within the speed limit.
+    """
+    motion = simulate_reach(full_body, "right_grip", [0.1, -0.2, 0.25], joints=ARM[:4])
+    assert motion.status == "local_minimum", motion.message
+    assert motion.final_error > 0.05
+    assert motion.limits_held()
+    elbow = full_body.joint_index("right_elbow_Z")
+    assert full_body.upper[elbow] - motion.q[:, elbow].max() < MotionSettings().joint_rho_0
+    assert motion.max_speed <= 1.001 * V_MAX
+
+
+def test_kinetic_energy_matrix():
+    rng = np.random.default_rng(3)
+    basis = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    well = basis @ np.diag([2.0, 1.0, 0.5]) @ basis.T
+    lam, exact = kinetic_energy_matrix(well, max_condition=100.0)
+    assert np.allclose(lam, np.linalg.inv(well)) and np.allclose(exact, lam)
+    # A direction the end effector can hardly move in: damped, not inverted.
+    near = basis @ np.diag([2.0, 1.0, 2e-5]) @ basis.T
+    lam, exact = kinetic_energy_matrix(near, max_condition=100.0)
+    weak = basis[:, 2]
+    assert weak @ lam @ weak == pytest.approx(2e-5 / 0.02**2)
+    assert weak @ exact @ weak == pytest.approx(1.0 / 2e-5)
+    assert np.allclose(lam @ basis[:, 0], 0.5 * basis[:, 0])
+    # Continuous at the threshold l_max / max_condition.
+    at = basis @ np.diag([2.0, 1.0, 0.02]) @ basis.T
+    below = basis @ np.diag([2.0, 1.0, 0.02 * (1 - 1e-9)]) @ basis.T
+    assert np.allclose(kinetic_energy_matrix(at)[0], kinetic_energy_matrix(below)[0])
+    lost = basis @ np.diag([2.0, 1.0, 0.0]) @ basis.T
+    lam, exact = kinetic_energy_matrix(lost)
+    assert np.all(np.isfinite(lam)) and abs(weak @ lam @ weak) < 1e-9
+    assert abs(weak @ exact @ weak) < 1e-9
 
 
 def test_joint_limit_forces_hold_the_limits(full_body, start):
@@ -213,6 +294,14 @@ def test_robot_arm(tmp_path):
     free = simulate_reach(robot, "tool0", goal, q0=q0, links=links)
     assert free.reached and free.path_deviation() < 1e-3
     assert free.max_speed <= 1.001 * V_MAX and free.limits_held()
+    down = simulate_reach(robot, "tool0", start_point + [-0.3, 0.0, -0.2], q0=q0)
+    assert down.reached and down.path_deviation() < 1e-3
+    assert 0.95 * V_MAX < down.max_speed <= 1.001 * V_MAX and down.limits_held()
+    # 0.93 m from the shoulder, beyond the UR5's reach: the arm straightens and stalls
+    # (Lambda is damped at the singularity) instead of diverging.
+    beyond = simulate_reach(robot, "tool0", start_point + [0.2, 0.3, 0.2], q0=q0)
+    assert beyond.status == "local_minimum", beyond.message
+    assert beyond.max_speed <= 1.001 * V_MAX and beyond.limits_held()
     centre = start_point + 0.3 * (goal - start_point) + np.array([0.04, 0.0, 0.0])
     ball = Obstacle(primitives=(Sphere(radius=0.03, pose=centre),), name="ball", rho_0=0.05)
     assert free_clearance(robot, free, ball, links) < 0.0
@@ -261,6 +350,10 @@ def test_settings_and_input_errors(full_body, start):
         MotionSettings(avoidance="around")
     with pytest.raises(InvalidInput, match="k_v dt > 1"):
         MotionSettings(k_v=300.0)
+    with pytest.raises(InvalidInput, match="joint_limits: 'soft' is not one of null_space"):
+        MotionSettings(joint_limits="soft")
+    with pytest.raises(InvalidInput, match="max_condition: must be >= 1"):
+        MotionSettings(max_condition=0.5)
     with pytest.raises(InvalidInput, match="goal: expected 3 numbers"):
         simulate_reach(full_body, "right_grip", [0.1, 0.2], q0=start, joints=ARM)
     with pytest.raises(InvalidInput, match="none of the moving joints moves frame"):
