@@ -6,13 +6,16 @@ settings):
 - ``full_body`` from its neutral posture (the arm hanging) to a goal in front of the chest,
   with the 7 arm joints, then with the grip's whole chain (13 joints: trunk, clavicle, arm);
 - the same arm from a bent start around a ball in the straight path (FIRAS forces on three
-  capsules), and around a ball that moves across it;
+  capsules), and around balls that cross it at 0.15 and 0.3 m/s (= V_max), with the default
+  ``obstacle_speed = "limited"`` and with ``"free"`` (eq. 30 as written: the obstacles may
+  push the hand past V_max);
 - a UR5 from example-robot-data (the paper used a PUMA 560), a straight 0.5 m reach.
 
-Reported per scenario: the outcome, the highest end-effector speed over V_max, the simulated
-time, the median wall time over ``--repeat`` runs, the real-time factor (simulated time /
-wall time; above 1 is faster than real time) and servo steps per second. With ``--write``
-the table is appended to ``benchmarks/RESULTS.md`` with the machine and date.
+Reported per scenario: the outcome, the highest end-effector speed over V_max, the smallest
+clearance of a protected link to an obstacle, the simulated time, the median wall time over
+``--repeat`` runs, the real-time factor (simulated time / wall time; above 1 is faster than
+real time) and servo steps per second. With ``--write`` the table is appended to
+``benchmarks/RESULTS.md`` with the machine and date.
 
 Run: ``.venv/bin/python benchmarks/motion_rate.py [--repeat 3] [--write]``.
 """
@@ -34,6 +37,18 @@ from posture.humans import example_robot_data_file, load_human
 from posture.motion import MotionSettings, Trajectory, simulate_reach
 from posture.obstacles import LinearMotionPose, Obstacle, Sphere
 
+FREE = MotionSettings(obstacle_speed="free")
+
+
+def crossing_ball(speed: float, start_y: float) -> Obstacle:
+    """A ball moving along +y across the arm's straight path [m/s, m]."""
+    return Obstacle(
+        primitives=(Sphere(radius=0.04),),
+        pose=LinearMotionPose(position=[0.44, start_y, 0.05], velocity=[0.0, speed, 0.0]),
+        rho_0=0.08,
+    )
+
+
 RESULTS = Path(__file__).with_name("RESULTS.md")
 ARM = (
     "right_shoulder_Z",
@@ -52,11 +67,7 @@ def scenarios() -> dict[str, Callable[[], Trajectory]]:
     human = load_human("full_body")
     bent = human.posture(dict(zip(ARM, (0.3, 0.2, 0.0, 0.6, 0.6, 0.0, 0.0), strict=True)))
     ball = Obstacle(primitives=(Sphere(radius=0.04, pose=[0.44, -0.27, 0.10]),), rho_0=0.08)
-    moving = Obstacle(
-        primitives=(Sphere(radius=0.04),),
-        pose=LinearMotionPose(position=[0.44, -0.45, 0.05], velocity=[0.0, 0.15, 0.0]),
-        rho_0=0.08,
-    )
+    moving, fast = crossing_ball(0.15, -0.45), crossing_ball(0.3, -0.6)
     robot = load_human(example_robot_data_file("ur_description/urdf/ur5_joint_limited_robot.urdf"))
     q_robot = robot.posture([0.0, -1.2, 1.6, -1.97, -1.57, 0.0])
     robot_goal = robot.frame_position(q_robot, "tool0") + np.array([0.0, 0.5, -0.05])
@@ -70,8 +81,17 @@ def scenarios() -> dict[str, Callable[[], Trajectory]]:
         "full_body arm around a ball": lambda: simulate_reach(
             human, "right_grip", GOAL, q0=bent, joints=ARM, obstacles=[ball]
         ),
-        "full_body arm, moving ball": lambda: simulate_reach(
+        "full_body arm, ball crossing at 0.15 m/s": lambda: simulate_reach(
             human, "right_grip", GOAL, q0=bent, joints=ARM, obstacles=[moving]
+        ),
+        "full_body arm, ball crossing at 0.15 m/s, free": lambda: simulate_reach(
+            human, "right_grip", GOAL, q0=bent, joints=ARM, obstacles=[moving], settings=FREE
+        ),
+        "full_body arm, ball crossing at 0.3 m/s": lambda: simulate_reach(
+            human, "right_grip", GOAL, q0=bent, joints=ARM, obstacles=[fast]
+        ),
+        "full_body arm, ball crossing at 0.3 m/s, free": lambda: simulate_reach(
+            human, "right_grip", GOAL, q0=bent, joints=ARM, obstacles=[fast], settings=FREE
         ),
         "UR5, straight 0.5 m reach": lambda: simulate_reach(robot, "tool0", robot_goal, q0=q_robot),
     }
@@ -93,8 +113,10 @@ def main() -> None:
             walls.append(time.perf_counter() - start)
         wall = statistics.median(walls)
         steps = motion.duration * rate
+        clearance = min(motion.min_clearance().values(), default=None)
+        shown = "-" if clearance is None else f"{clearance * 1e3:.1f}"
         rows.append(
-            f"| {name} | {motion.status} | {motion.max_speed / v_max:.4f} | "
+            f"| {name} | {motion.status} | {motion.max_speed / v_max:.4f} | {shown} | "
             f"{motion.duration:.2f} | {wall:.3f} | {motion.duration / wall:.1f} | "
             f"{steps / wall:.0f} |"
         )
@@ -107,9 +129,9 @@ def main() -> None:
             f"{os.cpu_count()} cores, load {load:.1f}; servo {rate:g} Hz, median of "
             f"{args.repeat} runs.",
             "",
-            "| scenario | outcome | max speed / V_max | simulated [s] | wall [s] | "
-            "real-time factor | steps/s |",
-            "|---|---|---|---|---|---|---|",
+            "| scenario | outcome | max speed / V_max | min clearance [mm] | simulated [s] | "
+            "wall [s] | real-time factor | steps/s |",
+            "|---|---|---|---|---|---|---|---|",
             *rows,
             "",
         ]

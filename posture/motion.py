@@ -30,7 +30,9 @@ Gamma_joint-limit:
   ``max_acceleration`` (the deceleration ability rho_0 must allow for, section 4), and the
   barrier continues quadratically below the distance where its stiffness would outrun the
   integration step (:func:`stable_rho_min`). With ``avoidance = "null_space"`` the forces
-  act through the end effector's null space only.
+  act through the end effector's null space only. With ``obstacle_speed = "limited"`` (the
+  default) the part of them that moves the end effector goes through the velocity servo
+  (below); ``"free"`` adds them all to eq. 30 as the paper does.
 - Gamma_joint-limit (eqs. 27-29): joint forces gamma_i of
   :class:`posture.costs.JointLimitBarrier`, each on its own joint (Gamma_i = m_i gamma_i,
   m_i = 1 / (A^-1)_ii the joint's effective inertia, so that gamma is the acceleration the
@@ -57,16 +59,40 @@ step ends at q+ = q + dt qdot+ (semi-implicit Euler), where the end effector's v
 J(q+) qdot+, so eq. 31 uses J+ = J(q+) (predicted with the last step's acceleration) and
 the period's mean Jdot qdot, (J+ - J) qdot / dt; with J and the instantaneous Jdot qdot the
 velocity servo integrated an O(dt) error into a speed 0.2-0.5 % above V_max. Then
-xdot+ = (1 - k_v dt) xdot + k_v dt nu xdot_d, a convex combination (k_v dt <= 1) of the
-speed and a desired velocity of norm <= V_max, and the speed cannot exceed V_max outside
-the regions of influence (up to the prediction of q+).
+xdot+ = (1 - k_v dt) xdot + k_v dt v, a convex combination (k_v dt <= 1) of the velocity
+and a desired velocity v of norm <= V_max (v = nu xdot_d outside the regions of influence,
+and inside them too with ``obstacle_speed = "limited"``, below), and the speed cannot
+exceed V_max (up to the prediction of q+, and to the damping of Lambda near a singularity).
+
+Inside the regions of influence eq. 30 adds Gamma_obstacles to the speed-limited
+Gamma_motion, and the paper's hand keeps V_max "except ... when it is inside the repulsive
+potential field regions of influence" (section 3): balls crossing the arm's path at 0.15,
+0.3 and 0.6 m/s pushed it to 1.07, 1.7 and 2.9 V_max. With ``obstacle_speed = "limited"``
+(the default) V_max holds there too. Gamma_obstacles splits, as any torque does, into J^T
+Lambda a_O, with a_O = J A^-1 Gamma_obstacles the acceleration it gives the end effector
+(the obstacles' F* of eq. 9 as the decoupled unit mass of eq. 6 feels it, wherever the PSPs
+are), and N^T Gamma_obstacles, which moves the links and leaves the hand alone and acts as
+it is. Eq. 30 then reads F*_m + a_O = -k_v (xdot - v) with v = nu xdot_d + a_O / k_v, a
+velocity servo the way eq. 13 reads eq. 12, and eq. 15's limit applies to the end effector's
+whole desired velocity: v <- min(1, V_max / |v|) v. Where the push keeps |v| <= V_max
+nothing changes; beyond, v keeps its direction (the free path's shape) and loses its excess
+speed. The goal term is limited first, as in eq. 15: limiting xdot_d + a_O / k_v instead
+would let the goal's unlimited attraction (k_p / k_v times the distance, 1.25 m/s half a
+metre away) outweigh the obstacles, and the arm passed a static ball and the balls crossing
+at 0.15 and 0.3 m/s at 6-16 mm instead of 11-26 mm. The hand's reaction to an obstacle is
+then the velocity servo's: it turns within about 1 / k_v, travelling about V_max / k_v (3 cm
+at the defaults) meanwhile, which rho_0 must allow for (section 4). An obstacle that closes
+in faster than V_max can catch a hand that may not outrun it, and the links' null-space
+repulsion cannot move the hand: the run then stops at the first contact of a protected link,
+with status ``"collision"`` and a message that says so (with ``"free"`` the FIRAS forces may
+throw the hand clear, faster than V_max; the same status reports a contact in either mode).
 
 Joints outside the moving set are locked (their rows of the dynamics are dropped). The
 equations are integrated with semi-implicit Euler at a fixed servo rate (225 Hz, the paper's),
 obstacles may move (their poses are evaluated at the simulation time), and the run stops when
 the goal is reached, when the arm stalls short of it (a local minimum of the potential field,
-section 8, reported rather than looped on), at the time limit, or on Ctrl-C (what was
-computed is kept).
+section 8, reported rather than looped on), when a protected link touches an obstacle, at
+the time limit, or on Ctrl-C (what was computed is kept).
 """
 
 from __future__ import annotations
@@ -93,9 +119,10 @@ from posture.obstacles.links import Link, LinkSet, default_links
 from posture.obstacles.potentials import firas
 
 #: Ways the run can end.
-STATUSES = ("reached", "local_minimum", "timeout", "diverged", "interrupted")
+STATUSES = ("reached", "local_minimum", "collision", "timeout", "diverged", "interrupted")
 AVOIDANCE = ("direct", "null_space")
 JOINT_LIMITS = ("null_space", "direct")
+OBSTACLE_SPEEDS = ("limited", "free")
 #: Damping of the null-space joint-limit task: a barrier joint the self-motion moves less
 #: than this (per unit of its own acceleration) is left to the direct torque of eq. 30.
 _NULL_DAMPING = 0.1
@@ -142,6 +169,15 @@ class MotionSettings:
             keeps its line and speed unless the reach itself drives a joint into its
             limit) or ``"direct"`` (eq. 30: all of them added to the torque, as the paper
             does for its non-redundant arm).
+        obstacle_speed: ``"limited"`` (the part of the FIRAS forces that moves the end
+            effector joins the desired velocity of eq. 14 and eq. 15 limits the sum: the
+            end effector never exceeds V_max, inside the regions of influence too; the
+            forces' null-space part, which moves the links but not the hand, is
+            unchanged) or ``"free"`` (eq. 30 as written: the obstacles' forces are added
+            to the limited F*_m, and they may push the hand faster than V_max). The two
+            give the same torques wherever the obstacles' push keeps the desired speed
+            under V_max. A moving obstacle that closes in faster than V_max can catch a
+            hand that may not outrun it; the run then ends in ``"collision"``.
         max_condition: Largest eigenvalue ratio of J A^-1 J^T inverted exactly for Lambda;
             beyond it Lambda is damped (:func:`kinetic_energy_matrix`), so that a reach
             toward the workspace boundary stalls instead of diverging.
@@ -167,6 +203,7 @@ class MotionSettings:
     stall_progress: float = 1e-3
     avoidance: str = "direct"
     joint_limits: str = "null_space"
+    obstacle_speed: str = "limited"
     max_condition: float = 200.0
     record_every: int = 1
 
@@ -187,7 +224,7 @@ class MotionSettings:
         )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("avoidance", "joint_limits", "record_every"):
+            if f.name in ("avoidance", "joint_limits", "obstacle_speed", "record_every"):
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise InvalidInput(f"{f.name}: expected a number, got {value!r}")
@@ -205,6 +242,11 @@ class MotionSettings:
         if self.joint_limits not in JOINT_LIMITS:
             raise InvalidInput(
                 f"joint_limits: '{self.joint_limits}' is not one of {', '.join(JOINT_LIMITS)}"
+            )
+        if self.obstacle_speed not in OBSTACLE_SPEEDS:
+            raise InvalidInput(
+                f"obstacle_speed: {self.obstacle_speed!r} is not one of "
+                f"{', '.join(OBSTACLE_SPEEDS)}"
             )
         if self.max_condition < 1.0:
             raise InvalidInput(f"max_condition: must be >= 1, got {self.max_condition:g}")
@@ -471,8 +513,8 @@ def simulate_reach(
         settings: Gains and limits.
 
     Returns:
-        The :class:`Trajectory`; a stalled or timed-out run is reported in its ``status``,
-        never raised.
+        The :class:`Trajectory`; a stalled or timed-out run, or one stopped by a protected
+        link's contact with an obstacle, is reported in its ``status``, never raised.
 
     Raises:
         InvalidInput: Bad goal, start posture, joints or links.
@@ -577,6 +619,23 @@ def kinetic_energy_matrix(
     return (vectors * damped) @ vectors.T, (vectors * exact) @ vectors.T
 
 
+@dataclass(frozen=True)
+class _Contact:
+    """A protected link touching an obstacle (the run stops there).
+
+    Attributes:
+        obstacle: Index of the obstacle.
+        link: Link name.
+        point: The link's closest point (on its axis), world, (3,) [m].
+        depth: Signed clearance, <= 0 [m].
+    """
+
+    obstacle: int
+    link: str
+    point: np.ndarray
+    depth: float
+
+
 class _Simulation:
     """One run of the reach motion (state and the servo loop)."""
 
@@ -661,6 +720,7 @@ class _Simulation:
         self.q = self.q.copy()
         self.q[a] = inside
         self._qdd = np.zeros(a.size)  # the last step's joint accelerations
+        self._contact: _Contact | None = None  # of the last step's posture
 
     def _check_start(self) -> None:
         kin = self.human.kinematics(self.q)
@@ -735,8 +795,12 @@ class _Simulation:
                     )
                     break
                 error = float(np.linalg.norm(self.goal - x))
-                if k % s.record_every == 0:
+                if k % s.record_every == 0 or self._contact is not None:
                     self._record(rec, t, q, qd, tau, x, speed, clear)
+                if self._contact is not None:
+                    status = "collision"
+                    message = self._collision_message(self._contact, t)
+                    break
                 if error <= s.goal_tolerance and speed <= s.settle_speed:
                     status = "reached"
                     message = f"reached the goal within {error * 1e3:.2f} mm at t = {t:.3f} s"
@@ -818,17 +882,31 @@ class _Simulation:
         # N^T = I - J^T Jbar^T (dynamically consistent: J A^-1 N^T = 0), from the exact
         # pseudo-inverse, which stays a projector where J loses rank.
         null_t = np.eye(a.size) - jac_next.T @ (ainv_jt @ lam_pinv).T
-        tau_obst, clear = self._obstacle_torques(kin, t, null_t)
+        tau_obst, clear, contact = self._obstacle_torques(kin, t, null_t)
         tau_limits = self._limit_torques(kin, null_t, ainv_jt, lam_pinv, jac_next)
         # Eqs. 13-15: the velocity-limited straight-line servo.
         xdot_d = (s.k_p / s.k_v) * (self.goal - x)
         norm = float(np.linalg.norm(xdot_d))
         nu = 1.0 if norm <= s.v_max else s.v_max / norm
-        force = -s.k_v * (xd - nu * xdot_d)
+        desired = nu * xdot_d  # (3,) [m/s]
+        if s.obstacle_speed == "limited" and np.any(tau_obst):
+            # The end effector's share of eq. 25: the acceleration J A^-1 Gamma_obstacles
+            # it gives the hand (the decoupled unit mass of eq. 6). Eq. 30 adds it to
+            # F*_m; written as k_v times a velocity it joins the desired velocity of
+            # eq. 14, and eq. 15's limit applies to the sum. The rest, N^T Gamma_obstacles,
+            # moves the links without moving the hand and acts as it is.
+            push = jac_next @ cho_solve(self._factor, tau_obst)  # (3,) [m/s^2]
+            tau_obst = null_t @ tau_obst
+            desired = desired + push / s.k_v
+            norm = float(np.linalg.norm(desired))
+            if norm > s.v_max:
+                desired *= s.v_max / norm
+        force = -s.k_v * (xd - desired)
         # Eq. 31: Lambda (F* - Jdot qdot) + mu + p in joint space, b + g = nonLinearEffects.
         tau_motion = jac_next.T @ (lam @ (force - drift)) + nle
         rest = s.rest_stiffness * (q[a] - self.q[a]) if s.rest_stiffness else 0.0
         tau_motion += null_t @ (self._mass @ (-s.null_damping * qd[a] - rest))
+        self._contact = contact
         return tau_motion + tau_obst + tau_limits, x, xd, clear
 
     def _limit_torques(
@@ -869,17 +947,25 @@ class _Simulation:
 
     def _obstacle_torques(
         self, kin: Kinematics, t: float, null_t: np.ndarray
-    ) -> tuple[np.ndarray, list[float]]:
-        """Eqs. 18, 20, 23-25: FIRAS torques on the protected links, and their clearances."""
+    ) -> tuple[np.ndarray, list[float], _Contact | None]:
+        """Eqs. 18, 20, 23-25: FIRAS torques on the protected links, and their clearances.
+
+        Returns:
+            Gamma_obstacles (n,), the clearance to each obstacle [m], and the deepest
+            contact of a protected link with an obstacle (``None`` when all are clear).
+        """
         s, a = self.settings, self.active
         tau = np.zeros(a.size)
         clear = []
-        for obstacle, protected, rho_min in zip(
-            self.obstacles, self.protected, self.rho_min, strict=True
+        contact: _Contact | None = None
+        for index, (obstacle, protected, rho_min) in enumerate(
+            zip(self.obstacles, self.protected, self.rho_min, strict=True)
         ):
             nearest = math.inf
             for found in self.links.distances(kin, obstacle, t, None, protected):
                 nearest = min(nearest, found.distance)
+                if found.distance <= 0.0 and (contact is None or found.distance < contact.depth):
+                    contact = _Contact(index, found.link, found.found.point.copy(), found.distance)
                 rho = found.distance - obstacle.margin
                 if rho >= obstacle.rho_0:
                     continue
@@ -901,7 +987,34 @@ class _Simulation:
                 # Effective mass of the PSP along n: F* is the PSP's acceleration (eq. 20).
                 tau += jn * (-slope / inv_mass)
             clear.append(nearest)
-        return tau, clear
+        return tau, clear, contact
+
+    def _collision_message(self, contact: _Contact, t: float) -> str:
+        """Why a protected link touched an obstacle, with what to change."""
+        s = self.settings
+        obstacle = self.obstacles[contact.obstacle]
+        where = (
+            f"link '{contact.link}' touched obstacle '{obstacle.name}' "
+            f"({contact.depth * 1e3:.1f} mm) at t = {t:.3f} s"
+        )
+        # The obstacle's own speed toward the link's closest point over the last step.
+        dt = min(s.dt, t) if t > 0.0 else 0.0
+        closing = 0.0
+        if dt > 0.0 and obstacle.moving:
+            before = obstacle.point_distance(contact.point, t - dt).distance
+            closing = (before - obstacle.point_distance(contact.point, t).distance) / dt
+        if closing > s.v_max:
+            escape = (
+                "the arm may not outrun it, its end effector held to V_max (obstacle_speed "
+                "= 'limited'): raise v_max or rho_0, or set obstacle_speed = 'free'"
+                if s.obstacle_speed == "limited"
+                else "the FIRAS forces could not keep the link ahead of it: raise eta or rho_0"
+            )
+            return (
+                f"{where}: the obstacle closed in at {closing:.3g} m/s, faster than "
+                f"V_max = {s.v_max:g} m/s; {escape}"
+            )
+        return f"{where}: the FIRAS forces did not keep it clear; raise eta or rho_0"
 
     def _accelerations(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Forward dynamics of the moving joints: A qdd = Gamma - b - g."""

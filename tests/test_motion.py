@@ -198,7 +198,7 @@ def test_obstacle_in_the_straight_path_is_avoided(full_body, start, free):
     assert motion.reached, motion.message
     assert min(motion.min_clearance().values()) > 0.01
     assert motion.limits_held()
-    assert motion.max_speed <= 1.01 * V_MAX
+    assert motion.max_speed <= 1.001 * V_MAX
     assert motion.path_deviation() > 0.03  # it went around
 
 
@@ -232,18 +232,125 @@ def test_protected_forearm_keeps_clear_of_a_post(full_body, start, free):
     assert deviation["null_space"] < min(0.01, 0.25 * deviation["direct"])
 
 
-def test_moving_obstacle_is_avoided(full_body, start, free):
-    ball = Obstacle(
+def crossing_ball(speed: float, start_y: float) -> Obstacle:
+    """A ball moving along +y across the arm's free path, in the hand's way at about 1 s."""
+    return Obstacle(
         primitives=(Sphere(radius=0.04),),
-        pose=LinearMotionPose(position=[0.44, -0.45, 0.05], velocity=[0.0, 0.15, 0.0]),
+        pose=LinearMotionPose(position=[0.44, start_y, 0.05], velocity=[0.0, speed, 0.0]),
         name="ball",
         rho_0=0.08,
     )
-    assert free_clearance(full_body, free, ball, human_links(full_body, ARM_LINKS)) < -0.02
-    motion = simulate_reach(full_body, "right_grip", GOAL, q0=start, joints=ARM, obstacles=[ball])
-    assert motion.reached, motion.message
-    assert motion.min_clearance()["ball"] > 0.0
-    assert motion.limits_held()
+
+
+FREE = MotionSettings(obstacle_speed="free")
+
+
+@pytest.mark.parametrize(
+    ("speed", "start_y", "free_excess"),
+    [(0.15, -0.45, 1.03), (0.3, -0.6, 1.5)],
+    ids=["0.15 m/s", "0.3 m/s (V_max)"],
+)
+def test_moving_obstacle_is_avoided_within_v_max(
+    full_body, start, free, speed, start_y, free_excess
+):
+    """A ball crossing the path pushes the hand aside (eqs. 18, 25) at no more than V_max.
+
+    With ``obstacle_speed = "free"`` (eq. 30 as written) the same FIRAS forces push the hand
+    past V_max; the default routes their end-effector share through eq. 15's limit.
+    """
+    ball = crossing_ball(speed, start_y)
+    links = human_links(full_body, ARM_LINKS)
+    assert free_clearance(full_body, free, ball, links) < -0.02  # the free path is hit
+    limited = simulate_reach(full_body, "right_grip", GOAL, q0=start, joints=ARM, obstacles=[ball])
+    assert limited.settings.obstacle_speed == "limited"
+    assert limited.reached, limited.message
+    assert limited.max_speed <= 1.001 * V_MAX
+    # Every protected link (the clearance is the nearest of them) stays off the ball.
+    assert limited.min_clearance()["ball"] > 0.0
+    assert limited.clearance.min() < ball.rho_0  # the ball's field acted
+    assert limited.limits_held()
+    assert limited.check(speed_tolerance=0.001) == []
+    unlimited = simulate_reach(
+        full_body, "right_grip", GOAL, q0=start, joints=ARM, obstacles=[ball], settings=FREE
+    )
+    assert unlimited.reached and unlimited.min_clearance()["ball"] > 0.0
+    assert unlimited.max_speed > free_excess * V_MAX  # the obstacle pushed the hand faster
+
+
+def test_limited_obstacle_speed_is_eq_30_while_the_push_stays_under_v_max(full_body, start, free):
+    """The post beside the forearm repels it without pushing the hand's desired speed past
+    V_max: the limit never clips, and both settings give the same motion (eq. 30 exactly).
+    """
+    q = free.q[int(0.55 * len(free.q))]
+    forearm = 0.5 * (
+        full_body.frame_position(q, "right_elbow") + full_body.frame_position(q, "right_wrist")
+    )
+    post = Obstacle(
+        primitives=(Sphere(radius=0.025, pose=forearm + [0.05, -0.05, 0.0]),),
+        name="post",
+        rho_0=0.06,
+        links=("right_upper_arm", "right_forearm"),
+    )
+    run = {
+        mode: simulate_reach(
+            full_body,
+            "right_grip",
+            GOAL,
+            q0=start,
+            joints=ARM,
+            obstacles=[post],
+            settings=MotionSettings(obstacle_speed=mode),
+        )
+        for mode in ("limited", "free")
+    }
+    assert np.count_nonzero(run["limited"].clearance < post.rho_0) > 100  # the field acted
+    assert run["limited"].reached and run["limited"].path_deviation() > 0.02  # and moved it
+    assert run["limited"].q.shape == run["free"].q.shape
+    assert np.allclose(run["limited"].q, run["free"].q, rtol=0.0, atol=1e-9)
+
+
+def test_obstacle_faster_than_v_max_is_a_reported_collision(full_body, start):
+    """A ball crossing at 2 V_max: the hand, limited to V_max, cannot outrun it.
+
+    The run stops at the first contact and says why; with ``"free"`` the FIRAS forces throw
+    the hand clear at more than twice V_max.
+    """
+    ball = crossing_ball(0.6, -0.9)
+    settings = MotionSettings()
+    caught = simulate_reach(full_body, "right_grip", GOAL, q0=start, joints=ARM, obstacles=[ball])
+    assert caught.status == "collision", caught.message
+    assert "link 'right_hand' touched obstacle 'ball'" in caught.message
+    assert "faster than V_max" in caught.message and "obstacle_speed = 'free'" in caught.message
+    # Stopped at the contact: clear until the last sample, which touches.
+    clearance = caught.clearance[:, 0]
+    assert clearance[-1] <= 0.0 and np.all(clearance[:-1] > 0.0)
+    assert caught.duration < 0.2 * settings.duration
+    assert caught.max_speed <= 1.001 * V_MAX and caught.limits_held()
+    assert any("touched obstacle 'ball'" in p for p in caught.check())
+    assert not caught.reached
+    thrown = simulate_reach(
+        full_body, "right_grip", GOAL, q0=start, joints=ARM, obstacles=[ball], settings=FREE
+    )
+    assert thrown.reached, thrown.message
+    assert thrown.min_clearance()["ball"] > 0.0 and thrown.limits_held()
+    assert thrown.max_speed > 2.0 * V_MAX
+
+
+def test_weak_potential_is_a_reported_collision(full_body, start):
+    """A static ball in the path with a FIRAS gain too weak to hold the hand off."""
+    ball = Obstacle(primitives=(Sphere(radius=0.04, pose=[0.44, -0.27, 0.10]),), rho_0=0.08)
+    motion = simulate_reach(
+        full_body,
+        "right_grip",
+        GOAL,
+        q0=start,
+        joints=ARM,
+        obstacles=[ball],
+        settings=MotionSettings(eta=1e-7),
+    )
+    assert motion.status == "collision"
+    assert "the FIRAS forces did not keep it clear; raise eta or rho_0" in motion.message
+    assert motion.clearance[-1, 0] <= 0.0 < motion.clearance[:-1, 0].min()
 
 
 def test_local_minimum_is_reported(full_body, start):
@@ -308,6 +415,7 @@ def test_robot_arm(tmp_path):
     motion = simulate_reach(robot, "tool0", goal, q0=q0, links=links, obstacles=[ball])
     assert motion.reached, motion.message
     assert motion.min_clearance()["ball"] > 0.01 and motion.limits_held()
+    assert motion.max_speed <= 1.001 * V_MAX
     Trajectory.from_json(motion.to_json(tmp_path / "ur5.json"))
     with pytest.raises(posture.HumanModelError, match="no anthropometric body"):
         simulate_reach(robot, "tool0", goal, q0=q0, obstacles=[ball])
@@ -352,6 +460,8 @@ def test_settings_and_input_errors(full_body, start):
         MotionSettings(k_v=300.0)
     with pytest.raises(InvalidInput, match="joint_limits: 'soft' is not one of null_space"):
         MotionSettings(joint_limits="soft")
+    with pytest.raises(InvalidInput, match="obstacle_speed: 'fast' is not one of limited, free"):
+        MotionSettings(obstacle_speed="fast")
     with pytest.raises(InvalidInput, match="max_condition: must be >= 1"):
         MotionSettings(max_condition=0.5)
     with pytest.raises(InvalidInput, match="goal: expected 3 numbers"):
@@ -372,6 +482,11 @@ def test_motion_table():
     settings = motion_settings_from_spec({"v_max": 0.5, "avoidance": "null_space", "rate": 500})
     assert settings.v_max == 0.5 and settings.rate == 500.0 and settings.avoidance == "null_space"
     assert motion_settings_from_spec(None) == MotionSettings()
+    assert MotionSettings().obstacle_speed == "limited"
+    assert motion_settings_from_spec({"obstacle_speed": "free"}).obstacle_speed == "free"
+    with pytest.raises(TaskFileError, match="'slow' is not one of limited, free") as info:
+        motion_settings_from_spec({"obstacle_speed": "slow"}, source="t.toml")
+    assert info.value.field == "motion.obstacle_speed"
     with pytest.raises(TaskFileError, match="unknown field; valid fields: v_max") as info:
         motion_settings_from_spec({"speed": 1.0})
     assert info.value.field == "motion.speed"
