@@ -411,6 +411,7 @@ def solve_compiled(
     max_outer: int = 30,
     feasibility_first: bool = False,
     engine: str = "auto",
+    predictor: bool = True,
 ) -> tuple[NewtonResult, bool, int, int]:
     """Soft goals: one projected-Newton solve. Hard goals: the method of multipliers.
 
@@ -451,6 +452,7 @@ def solve_compiled(
             work,
             INNER_GTOL,
             ESTIMATE_WITHIN,
+            predictor,
         )
         merit.evaluations += int(evaluations)
         res = NewtonResult(

@@ -394,6 +394,42 @@ def _cholesky_solve(hf, gf, step):  # noqa: ANN001, ANN202
 
 
 @_jit
+def _cholesky(a, low):  # noqa: ANN001, ANN202
+    """Lower Cholesky factor of a into low; False if a is not positive definite."""
+    m = a.shape[0]
+    for j in range(m):
+        s = a[j, j]
+        for k in range(j):
+            s -= low[j, k] * low[j, k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        low[j, j] = d
+        for i in range(j + 1, m):
+            s = a[i, j]
+            for k in range(j):
+                s -= low[i, k] * low[j, k]
+            low[i, j] = s / d
+    return True
+
+
+@_jit
+def _cholesky_apply(low, b, out):  # noqa: ANN001, ANN202
+    """Solve (low low^T) out = b."""
+    m = b.shape[0]
+    for i in range(m):
+        s = b[i]
+        for k in range(i):
+            s -= low[i, k] * out[k]
+        out[i] = s / low[i, i]
+    for i in range(m - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, m):
+            s -= low[k, i] * out[k]
+        out[i] = s / low[i, i]
+
+
+@_jit
 def _newton_direction(h, g, free, s):  # noqa: ANN001, ANN202
     """Newton step on the free joints: -Z (Z^T H Z)^-1 Z^T g, eigenvalues lifted positive."""
     n = g.shape[0]
@@ -430,6 +466,249 @@ def _newton_direction(h, g, free, s):  # noqa: ANN001, ANN202
                 step[a] -= vecs[a, b] * coef[b]
     for a in range(m):
         s[idx[a]] = step[a]
+
+
+# ----------------------------------------------------------------------------- predictor
+
+
+@_jit
+def _sqp_eval(x, model, goals, quad, work, g, w, res, jh, jfull):  # noqa: ANN001, ANN202
+    """Objective f, its gradient g (n,) and Gauss-Newton Hessian w (n, n); hard residuals.
+
+    f is the soft goals plus the costs; res (3k,) stacks the hard goals' residuals, jh
+    (3k, n) their position Jacobians and jfull (k, 6, n) their full Jacobians.
+    """
+    parent, kind, axis, rotation, translation, var, q = model[:7]
+    frame_joint, frame_offset, ancestor = model[7:10]
+    target, weight, hard = goals[0], goals[1], goals[2]
+    centre, below, above = quad
+    o_rot, o_pos, o_axis, pos, jac = work[0], work[1], work[2], work[3], work[4]
+    n = x.shape[0]
+    for v in range(n):
+        if var[v] >= 0:
+            q[var[v]] = x[v]
+    _forward(q, parent, kind, axis, rotation, translation, o_rot, o_pos, o_axis)
+    f = 0.0
+    for a in range(n):
+        g[a] = 0.0
+        for b in range(n):
+            w[a, b] = 0.0
+    for t in range(centre.shape[0]):
+        for a in range(n):
+            d = x[a] - centre[t, a]
+            wt = below[t, a] if d < 0.0 else above[t, a]
+            f += wt * d * d
+            g[a] += 2.0 * wt * d
+            w[a, a] += 2.0 * wt
+    row = 0
+    for k in range(target.shape[0]):
+        if not hard[k] and weight[k] == 0.0:
+            continue
+        _frame_jacobian(
+            k, var, kind, frame_joint, frame_offset, ancestor, o_rot, o_pos, o_axis, pos, jac
+        )
+        if hard[k]:
+            for a in range(3):
+                res[row + a] = pos[a] - target[k, a]
+                for v in range(n):
+                    jh[row + a, v] = jac[a, v]
+            for a in range(6):
+                for v in range(n):
+                    jfull[row // 3, a, v] = jac[a, v]
+            row += 3
+            continue
+        wk = weight[k]
+        rx, ry, rz = pos[0] - target[k, 0], pos[1] - target[k, 1], pos[2] - target[k, 2]
+        f += wk * (rx * rx + ry * ry + rz * rz)
+        for a in range(n):
+            g[a] += 2.0 * wk * (jac[0, a] * rx + jac[1, a] * ry + jac[2, a] * rz)
+            for b in range(n):
+                w[a, b] += (
+                    2.0
+                    * wk
+                    * (jac[0, a] * jac[0, b] + jac[1, a] * jac[1, b] + jac[2, a] * jac[2, b])
+                )
+    return f
+
+
+@_jit
+def _sqp_step(x, lo, hi, g, w, res, jh, d, lam):  # noqa: ANN001, ANN202
+    """Step d (n,) and multipliers lam (3k,) of the equality QP on the free joints.
+
+    The QP: min 1/2 d^T W d + g^T d s.t. J d = -r, over the joints no bound holds.
+
+    A joint whose step would leave its bound is held and the QP solved again. Returns
+    False if the reduced W or J W^-1 J^T is singular.
+    """
+    n = x.shape[0]
+    m = res.shape[0]
+    held = np.zeros(n, dtype=np.bool_)
+    for _ in range(n + 1):
+        idx = np.empty(n, dtype=np.int64)
+        nf = 0
+        for a in range(n):
+            if not held[a]:
+                idx[nf] = a
+                nf += 1
+        wf = np.empty((nf, nf))
+        for a in range(nf):
+            for b in range(nf):
+                wf[a, b] = w[idx[a], idx[b]]
+            wf[a, a] += 1e-9
+        # W_F^-1 [g_F, J_F^T] from one Cholesky factorisation.
+        low = np.zeros((nf, nf))
+        if not _cholesky(wf, low):
+            return False
+        wg = np.empty(nf)
+        rhs = np.empty(nf)
+        for a in range(nf):
+            rhs[a] = -g[idx[a]]
+        _cholesky_apply(low, rhs, wg)  # wg = -W^-1 g
+        wj = np.empty((m, nf))
+        col = np.empty(nf)
+        for i in range(m):
+            for a in range(nf):
+                rhs[a] = jh[i, idx[a]]
+            _cholesky_apply(low, rhs, col)
+            for a in range(nf):
+                wj[i, a] = col[a]  # W^-1 J^T, row i
+        schur = np.empty((m, m))
+        right = np.empty(m)
+        for i in range(m):
+            s = res[i]
+            for a in range(nf):
+                s += jh[i, idx[a]] * wg[a]  # r - J W^-1 g
+            right[i] = -s
+            for j in range(m):
+                t = 0.0
+                for a in range(nf):
+                    t += jh[i, idx[a]] * wj[j, a]
+                schur[i, j] = t
+            schur[i, i] += 1e-14
+        sol = np.empty(m)
+        if not _cholesky_solve(schur, right, sol):  # sol = (J W^-1 J^T)^-1 (r - J W^-1 g)
+            return False
+        for i in range(m):
+            lam[i] = sol[i]
+        for a in range(n):
+            d[a] = 0.0
+        for a in range(nf):
+            s = wg[a]
+            for i in range(m):
+                s -= wj[i, a] * lam[i]
+            d[idx[a]] = s  # -W^-1 (g + J^T lam)
+        leaving = False
+        for a in range(n):
+            if not held[a] and (
+                (x[a] <= lo[a] + 1e-12 and d[a] < 0.0) or (x[a] >= hi[a] - 1e-12 and d[a] > 0.0)
+            ):
+                held[a] = True
+                leaving = True
+        if not leaving:
+            return True
+    return True
+
+
+@_jit
+def _predict(x0, lo, hi, model, goals, quad, work, max_iterations, reach, settle, counter):  # noqa: ANN001, ANN202, E501
+    """SQP predictor: a posture on the hard goals' targets, near the objective's minimum.
+
+    Sequential quadratic programming on min f s.t. x(q) = p over the bounds, globalised
+    by the exact penalty f + nu sum_k |r_k| with Armijo backtracking. The Hessian is the
+    Lagrangian's (Gauss-Newton of f plus the multiplier-weighted kinematic curvature) where
+    it is positive definite on the free joints, Gauss-Newton of f where not. Measured on
+    the reach suite: 13 iterations from the hanging arm, each about 6 µs; the
+    projected-Newton method of multipliers then finishes in about 4.
+
+    Returns:
+        (x, converged, iterations): converged when every |r_k| <= ``reach`` and the last
+        step moved no joint more than ``settle``.
+    """
+    n = x0.shape[0]
+    m = 3 * _count_hard(goals[2])
+    x = np.minimum(np.maximum(x0, lo), hi)
+    g = np.empty(n)
+    w = np.empty((n, n))
+    res = np.empty(m)
+    jh = np.empty((m, n))
+    gt = np.empty(n)
+    wt = np.empty((n, n))
+    rt = np.empty(m)
+    jt = np.empty((m, n))
+    d = np.empty(n)
+    xt = np.empty(n)
+    lam = np.zeros(m)
+    jf = np.empty((m // 3, 6, n))
+    jft = np.empty((m // 3, 6, n))
+    lagrangian = np.empty((n, n))
+    counter[0] += 1
+    f = _sqp_eval(x, model, goals, quad, work, g, w, res, jh, jf)
+    nu = 1.0
+    for it in range(max_iterations):
+        # Newton's Lagrangian Hessian with the last multipliers where it is positive
+        # definite on the free joints (quadratic convergence), Gauss-Newton where not.
+        for a in range(n):
+            for b in range(n):
+                lagrangian[a, b] = w[a, b]
+        for k in range(m // 3):
+            _add_curvature(lagrangian, jf[k], lam[3 * k], lam[3 * k + 1], lam[3 * k + 2], 1.0)
+        if not _sqp_step(x, lo, hi, g, lagrangian, res, jh, d, lam):
+            if not _sqp_step(x, lo, hi, g, w, res, jh, d, lam):
+                return x, False, it
+        viol = 0.0
+        for k in range(m // 3):
+            nu = max(
+                nu, 2.0 * math.sqrt(lam[3 * k] ** 2 + lam[3 * k + 1] ** 2 + lam[3 * k + 2] ** 2)
+            )
+            viol += math.sqrt(res[3 * k] ** 2 + res[3 * k + 1] ** 2 + res[3 * k + 2] ** 2)
+        phi = f + nu * viol
+        slope = -nu * viol
+        for a in range(n):
+            slope += g[a] * d[a]
+        alpha = 1.0
+        accepted = False
+        ft = 0.0
+        for _ in range(30):
+            for a in range(n):
+                xt[a] = min(max(x[a] + alpha * d[a], lo[a]), hi[a])
+            counter[0] += 1
+            ft = _sqp_eval(xt, model, goals, quad, work, gt, wt, rt, jt, jft)
+            vt = 0.0
+            for k in range(m // 3):
+                vt += math.sqrt(rt[3 * k] ** 2 + rt[3 * k + 1] ** 2 + rt[3 * k + 2] ** 2)
+            if ft + nu * vt <= phi + 1e-4 * alpha * min(slope, 0.0):
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            return x, False, it + 1
+        moved = 0.0
+        for a in range(n):
+            moved = max(moved, abs(xt[a] - x[a]))
+        x, xt = xt, x
+        g, gt = gt, g
+        w, wt = wt, w
+        res, rt = rt, res
+        jh, jt = jt, jh
+        jf, jft = jft, jf
+        f = ft
+        worst = 0.0
+        for k in range(m // 3):
+            worst = max(
+                worst, math.sqrt(res[3 * k] ** 2 + res[3 * k + 1] ** 2 + res[3 * k + 2] ** 2)
+            )
+        if worst <= reach and moved <= settle:
+            return x, True, it + 1
+    return x, False, max_iterations
+
+
+@_jit
+def _count_hard(hard):  # noqa: ANN001, ANN202
+    count = 0
+    for k in range(hard.shape[0]):
+        if hard[k]:
+            count += 1
+    return count
 
 
 # ----------------------------------------------------------------------------- solvers
@@ -694,6 +973,149 @@ def _multipliers(
 
 
 @_jit
+def _predicted(
+    x0,
+    lo,
+    hi,
+    inner,
+    gtol,
+    penalty,
+    max_outer,
+    model,
+    goals,
+    quad,
+    tolerance,
+    lam,
+    work,
+    counter,
+    loose,
+):  # noqa: ANN001, ANN202, E501
+    """The hard goals' constrained minimum from the SQP predictor (:func:`_predict`).
+
+    1. The predictor reaches the targets exactly, near the minimum.
+    2. The method of multipliers with equality residuals (no tolerance ball) finishes it
+       from least-squares multipliers: Newton steps on a smooth merit, a few iterations.
+    3. The tolerance ball: relaxing x(q) = p to x(q) = p + delta changes the minimum by
+       -lam . delta to first order, so the ball's minimum is near delta = rho lam / |lam|.
+       The targets move there and step 2 runs again (one or two iterations). The ball of
+       the method of multipliers around the raw targets would give the same point, but its
+       curvature (|lam| / rho across the ball, rho = 0.09 mm) costs tens of iterations.
+
+    Returns:
+        (x, f, status, feasible, outer, iterations); not feasible if any step failed.
+    """
+    target, weight, hard, radius = goals[0], goals[1], goals[2], goals[3]
+    n_goals = hard.shape[0]
+    x, ok, its = _predict(
+        x0, lo, hi, model, goals, quad, work, 60, 10.0 * _smallest(tolerance, hard), 5e-2, counter
+    )
+    if not ok:
+        return x, 0.0, 1, False, 0, its
+    flat = np.zeros(n_goals)
+    exact = np.full(n_goals, np.inf)
+    tight = 0.01 * tolerance
+    equality = (target, weight, hard, flat, exact)
+    x1, f1, s1, ok1, o1, t1 = _multipliers(
+        x,
+        lo,
+        hi,
+        inner,
+        gtol,
+        penalty,
+        max_outer,
+        model,
+        equality,
+        quad,
+        tight,
+        lam,
+        work,
+        counter,
+        loose,
+        np.inf,
+    )
+    its += t1
+    if not ok1:
+        return x1, f1, s1, False, o1, its
+    _estimate_multipliers(x1, lo, hi, model, equality, quad, work, lam)
+    moved = target.copy()
+    for k in range(n_goals):
+        norm = math.sqrt(lam[k, 0] ** 2 + lam[k, 1] ** 2 + lam[k, 2] ** 2)
+        if hard[k] and norm > 0.0:
+            for a in range(3):
+                moved[k, a] += radius[k] * lam[k, a] / norm
+    shifted = (moved, weight, hard, flat, exact)
+    x2, f2, s2, ok2, o2, t2 = _multipliers(
+        x1,
+        lo,
+        hi,
+        inner,
+        gtol,
+        penalty,
+        max_outer,
+        model,
+        shifted,
+        quad,
+        tight,
+        lam,
+        work,
+        counter,
+        loose,
+        np.inf,
+    )
+    its += t2
+    if not ok2:
+        return x2, f2, s2, False, o1 + o2, its
+    # Once more from the multipliers at the shifted minimum (the first shift is first-order).
+    _estimate_multipliers(x2, lo, hi, model, shifted, quad, work, lam)
+    change = 0.0
+    for k in range(n_goals):
+        norm = math.sqrt(lam[k, 0] ** 2 + lam[k, 1] ** 2 + lam[k, 2] ** 2)
+        if hard[k] and norm > 0.0:
+            for a in range(3):
+                new = target[k, a] + radius[k] * lam[k, a] / norm
+                change = max(change, abs(new - moved[k, a]) / radius[k])
+                moved[k, a] = new
+    if change > 1e-3:
+        x2, f2, s2, ok2, o3, t3 = _multipliers(
+            x2,
+            lo,
+            hi,
+            inner,
+            gtol,
+            penalty,
+            max_outer,
+            model,
+            shifted,
+            quad,
+            tight,
+            lam,
+            work,
+            counter,
+            loose,
+            np.inf,
+        )
+        its += t3
+        o2 += o3
+    if not ok2 or _worst_error(x2, model, goals, work, tolerance) > 1.0:
+        return x2, f2, s2, False, o1 + o2, its
+    # The merit of the raw task at x2 (reported as the final value).
+    g = np.empty(x0.shape[0])
+    h = np.empty((1, 1))
+    zero = np.zeros_like(lam)
+    f = _merit(x2, False, 0, model, goals, quad, zero, 0.0, work, g, h)
+    return x2, f, s2, True, o1 + o2, its
+
+
+@_jit
+def _smallest(values, mask):  # noqa: ANN001, ANN202
+    out = np.inf
+    for k in range(values.shape[0]):
+        if mask[k]:
+            out = min(out, values[k])
+    return out
+
+
+@_jit
 def solve(
     x0,
     lo,
@@ -710,8 +1132,9 @@ def solve(
     work,
     loose,
     estimate,
+    predictor,
 ):  # noqa: ANN001, ANN201, E501
-    """compiled.solve_compiled in one compiled call.
+    """compiled.solve_compiled in one compiled call; with ``predictor``, _predicted first.
 
     Returns:
         (x, f, status, feasible, outer, iterations, evaluations).
@@ -735,6 +1158,30 @@ def solve(
     x1 = x0.copy()
     f1 = 0.0
     s1 = 1
+    if predictor and not feasibility_first:
+        out = _predicted(
+            x0,
+            lo,
+            hi,
+            inner,
+            gtol,
+            penalty,
+            max_outer,
+            model,
+            goals,
+            quad,
+            tolerance,
+            lam,
+            work,
+            counter,
+            loose,
+        )
+        total += out[5]
+        if out[3]:
+            return out[0], out[1], out[2], True, out[4], total, counter[0]
+        for k in range(n_goals):
+            for a in range(3):
+                lam[k, a] = 0.0
     if not feasibility_first:
         x1, f1, s1, first, outer, total = _multipliers(
             x0,

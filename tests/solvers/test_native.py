@@ -170,7 +170,9 @@ def test_solves_match_numpy(full_body: Human) -> None:
         out = {}
         for engine in ("numpy", "native"):
             merit = compile_task(task, problem.full(x0))
-            res, feasible, _, iterations = solve_compiled(merit, x0, 500, 1e-7, engine=engine)
+            res, feasible, _, iterations = solve_compiled(
+                merit, x0, 500, 1e-7, engine=engine, predictor=False
+            )
             objective = task.evaluate(problem.full(res.x)).objective
             out[engine] = (res.x, feasible, iterations, objective)
         (x_np, ok_np, it_np, obj_np), (x_nb, ok_nb, it_nb, obj_nb) = out.values()
@@ -190,3 +192,62 @@ def test_engine_is_validated(full_body: Human) -> None:
     x0 = ReducedProblem(task, task.initial).start(task.initial)
     with pytest.raises(ValueError, match="engine: 'gpu' is not one of auto, native, numpy"):
         solve_compiled(merit, x0, engine="gpu")
+
+
+def test_predictor_reaches_the_ball_minimum(full_body: Human) -> None:
+    """SQP predictor + equality polish + ball shift: the same minima, fewer iterations."""
+    goal = PositionGoal(frame="right_grip", target=np.zeros(3), hard=True, tolerance=1e-4)
+    base = Task(human=full_body, goals=(goal,), costs=(DiscomfortCost(),))
+    targets = _reach_suite(full_body, 30)
+    close, its_with, its_without = 0, [], []
+    for target in targets:
+        task = base.with_goal_target(0, target)
+        problem = ReducedProblem(task, task.initial)
+        x0 = problem.start(task.initial)
+        out = {}
+        for predictor in (False, True):
+            merit = compile_task(task, problem.full(x0))
+            res, feasible, _, iterations = solve_compiled(merit, x0, predictor=predictor)
+            ev = task.evaluate(problem.full(res.x))
+            out[predictor] = (feasible, ev, iterations)
+        (ok_a, ev_a, it_a), (ok_b, ev_b, it_b) = out[False], out[True]
+        assert ok_a == ok_b
+        if not ok_b:
+            continue
+        assert ev_b.reached and ev_b.goal_errors[0] <= 1e-4
+        assert np.all(ev_b.q[task.active] >= full_body.lower[task.active])
+        assert np.all(ev_b.q[task.active] <= full_body.upper[task.active])
+        # On the tolerance ball (0.9 tol), not at the target: the first-order shift worked.
+        assert ev_b.goal_errors[0] > 0.85e-4
+        if abs(ev_b.objective / ev_a.objective - 1.0) < 1e-4 or ev_b.objective < ev_a.objective:
+            close += 1
+        its_with.append(it_b)
+        its_without.append(it_a)
+    assert close >= 0.9 * len(its_with)  # another local minimum now and then
+    assert np.median(its_with) < np.median(its_without)
+
+
+def test_predictor_alone_meets_the_goal_with_kkt_multipliers(full_body: Human) -> None:
+    goal = PositionGoal(frame="right_grip", target=np.zeros(3), hard=True, tolerance=1e-4)
+    task = Task(human=full_body, goals=(goal,), costs=(DiscomfortCost(),))
+    task = task.with_goal_target(0, _reach_suite(full_body, 1)[0])
+    problem = ReducedProblem(task, task.initial)
+    x0 = problem.start(task.initial)
+    merit = compile_task(task, problem.full(x0))
+    model, goals, quad, _, work = merit.native_problem()
+    counter = np.zeros(1, dtype=np.int64)
+    x, ok, iterations = native._predict(
+        x0, merit.lower, merit.upper, model, goals, quad, work, 60, 1e-6, 1e-4, counter
+    )
+    assert ok and 0 < iterations < 60
+    assert np.all(x >= merit.lower) and np.all(x <= merit.upper)
+    assert np.linalg.norm(merit.errors(x)[0]) <= 1e-6
+    # Stationary on the constraint: least-squares multipliers leave no free gradient.
+    lam = np.zeros((1, 3))
+    assert native._estimate_multipliers(x, merit.lower, merit.upper, model, goals, quad, work, lam)
+    merit.lam, merit.mu = [np.zeros(3)], 0.0
+    _, g, _ = merit(x)
+    jac = merit._frame(merit.hard[0][0])[1][:3]
+    stationarity = g + jac.T @ lam[0]
+    free = (x > merit.lower + 1e-9) & (x < merit.upper - 1e-9)
+    assert np.abs(stationarity[free]).max() < 1e-3 * max(1.0, np.abs(g).max())
