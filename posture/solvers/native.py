@@ -360,40 +360,6 @@ def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: A
 
 
 @_jit
-def _cholesky_solve(hf, gf, step):  # noqa: ANN001, ANN202
-    """Solve step = -hf^-1 gf by Cholesky; False (step unset) if hf is not positive definite."""
-    m = gf.shape[0]
-    low = np.zeros((m, m))
-    for j in range(m):
-        s = hf[j, j]
-        for k in range(j):
-            s -= low[j, k] * low[j, k]
-        if not s > 0.0:
-            return False
-        d = math.sqrt(s)
-        low[j, j] = d
-        for i in range(j + 1, m):
-            s = hf[i, j]
-            for k in range(j):
-                s -= low[i, k] * low[j, k]
-            low[i, j] = s / d
-    y = np.empty(m)
-    for i in range(m):
-        s = gf[i]
-        for k in range(i):
-            s -= low[i, k] * y[k]
-        y[i] = s / low[i, i]
-    for i in range(m - 1, -1, -1):
-        s = y[i]
-        for k in range(i + 1, m):
-            s -= low[k, i] * step[k]
-        step[i] = s / low[i, i]
-    for i in range(m):
-        step[i] = -step[i]
-    return True
-
-
-@_jit
 def _cholesky(a, low):  # noqa: ANN001, ANN202
     """Lower Cholesky factor of a into low; False if a is not positive definite."""
     m = a.shape[0]
@@ -427,6 +393,18 @@ def _cholesky_apply(low, b, out):  # noqa: ANN001, ANN202
         for k in range(i + 1, m):
             s -= low[k, i] * out[k]
         out[i] = s / low[i, i]
+
+
+@_jit
+def _cholesky_solve(hf, gf, step):  # noqa: ANN001, ANN202
+    """Solve step = -hf^-1 gf by Cholesky; False (step unset) if hf is not positive definite."""
+    low = np.zeros(hf.shape)
+    if not _cholesky(hf, low):
+        return False
+    _cholesky_apply(low, gf, step)
+    for i in range(step.shape[0]):
+        step[i] = -step[i]
+    return True
 
 
 @_jit
