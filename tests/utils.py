@@ -17,3 +17,35 @@ def finite_difference(
         e[i] = h
         cols.append((np.asarray(fun(q + e)) - np.asarray(fun(q - e))) / (2.0 * h))
     return np.stack(cols, axis=-1)
+
+
+def one_dof_chain():  # noqa: ANN201 - a pin.Model; pinocchio stays out of the helpers' imports
+    """Every one-DOF joint type of Pinocchio in one chain, with masses, offsets and a frame.
+
+    Joint placements are seeded random rotations and offsets; each joint carries a body
+    and a joint frame; ``tip`` is a rotated operational frame on the last joint.
+    """
+    import pinocchio as pin
+
+    model = pin.Model()
+    rng = np.random.default_rng(7)
+    joints = [
+        pin.JointModelPX(),
+        pin.JointModelRY(),
+        pin.JointModelPrismaticUnaligned(np.array([1.0, 2.0, -2.0]) / 3.0),
+        pin.JointModelRevoluteUnaligned(np.array([0.0, 0.6, 0.8])),
+        pin.JointModelPZ(),
+        pin.JointModelRX(),
+        pin.JointModelPY(),
+        pin.JointModelRZ(),
+    ]
+    parent = 0
+    for i, joint in enumerate(joints):
+        placement = pin.SE3(pin.rpy.rpyToMatrix(*rng.normal(size=3)), rng.normal(size=3) * 0.2)
+        parent = model.addJoint(parent, joint, placement, f"j{i}")
+        model.addJointFrame(parent)
+        inertia = pin.Inertia(1.0 + i, rng.normal(size=3) * 0.1, np.eye(3) * 0.01)
+        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
+    tip = pin.SE3(pin.rpy.rpyToMatrix(0.3, -0.2, 0.1), np.array([0.1, 0.0, 0.05]))
+    model.addFrame(pin.Frame("tip", parent, 0, tip, pin.OP_FRAME))
+    return model

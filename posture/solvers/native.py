@@ -992,96 +992,41 @@ def _predicted(
     flat = np.zeros(n_goals)
     exact = np.full(n_goals, np.inf)
     tight = 0.01 * tolerance
-    equality = (target, weight, hard, flat, exact)
-    x1, f1, s1, ok1, o1, t1 = _multipliers(
-        x,
-        lo,
-        hi,
-        inner,
-        gtol,
-        penalty,
-        max_outer,
-        model,
-        equality,
-        quad,
-        tight,
-        lam,
-        work,
-        counter,
-        loose,
-        np.inf,
-    )
-    its += t1
-    if not ok1:
-        return x1, f1, s1, False, o1, its
-    _estimate_multipliers(x1, lo, hi, model, equality, quad, work, lam)
     moved = target.copy()
-    for k in range(n_goals):
-        norm = math.sqrt(lam[k, 0] ** 2 + lam[k, 1] ** 2 + lam[k, 2] ** 2)
-        if hard[k] and norm > 0.0:
-            for a in range(3):
-                moved[k, a] += radius[k] * lam[k, a] / norm
-    shifted = (moved, weight, hard, flat, exact)
-    x2, f2, s2, ok2, o2, t2 = _multipliers(
-        x1,
-        lo,
-        hi,
-        inner,
-        gtol,
-        penalty,
-        max_outer,
-        model,
-        shifted,
-        quad,
-        tight,
-        lam,
-        work,
-        counter,
-        loose,
-        np.inf,
-    )
-    its += t2
-    if not ok2:
-        return x2, f2, s2, False, o1 + o2, its
-    # Once more from the multipliers at the shifted minimum (the first shift is first-order).
-    _estimate_multipliers(x2, lo, hi, model, shifted, quad, work, lam)
-    change = 0.0
-    for k in range(n_goals):
-        norm = math.sqrt(lam[k, 0] ** 2 + lam[k, 1] ** 2 + lam[k, 2] ** 2)
-        if hard[k] and norm > 0.0:
-            for a in range(3):
-                new = target[k, a] + radius[k] * lam[k, a] / norm
-                change = max(change, abs(new - moved[k, a]) / radius[k])
-                moved[k, a] = new
-    if change > 1e-3:
-        x2, f2, s2, ok2, o3, t3 = _multipliers(
-            x2,
-            lo,
-            hi,
-            inner,
-            gtol,
-            penalty,
-            max_outer,
-            model,
-            shifted,
-            quad,
-            tight,
-            lam,
-            work,
-            counter,
-            loose,
-            np.inf,
-        )
-        its += t3
-        o2 += o3
-    if not ok2 or _worst_error(x2, model, goals, work, tolerance) > 1.0:
-        return x2, f2, s2, False, o1 + o2, its
-    # The merit of the raw task at x2 (reported as the final value).
+    aims = (moved, weight, hard, flat, exact)
+    outer = 0
+    s2 = 1
+    # Round 0 aims at the targets; rounds 1-2 at the ball's boundary along the multipliers,
+    # once more if the multipliers turned (the shift is first-order).
+    for round_ in range(3):
+        x, _, s2, ok, o, t = _multipliers(
+            x, lo, hi, inner, gtol, penalty, max_outer, model, aims, quad, tight, lam, work,
+            counter, loose, np.inf,
+        )  # fmt: skip
+        its += t
+        outer += o
+        if not ok:
+            return x, 0.0, s2, False, outer, its
+        if round_ == 2:
+            break
+        _estimate_multipliers(x, lo, hi, model, aims, quad, work, lam)
+        change = 0.0
+        for k in range(n_goals):
+            norm = math.sqrt(lam[k, 0] ** 2 + lam[k, 1] ** 2 + lam[k, 2] ** 2)
+            if hard[k] and norm > 0.0:
+                for a in range(3):
+                    aim = target[k, a] + radius[k] * lam[k, a] / norm
+                    change = max(change, abs(aim - moved[k, a]) / radius[k])
+                    moved[k, a] = aim
+        if round_ > 0 and change <= 1e-3:
+            break
+    if _worst_error(x, model, goals, work, tolerance) > 1.0:
+        return x, 0.0, s2, False, outer, its
+    # The merit of the raw task at x (reported as the final value).
     g = np.empty(x0.shape[0])
     h = np.empty((1, 1))
-    zero = np.zeros_like(lam)
-    f = _merit(x2, False, 0, model, goals, quad, zero, 0.0, work, g, h)
-    return x2, f, s2, True, o1 + o2, its
+    f = _merit(x, False, 0, model, goals, quad, np.zeros_like(lam), 0.0, work, g, h)
+    return x, f, s2, True, outer, its
 
 
 @_jit

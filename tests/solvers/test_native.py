@@ -12,29 +12,7 @@ from posture.humans import Human, example_robot_data_file
 from posture.solvers import native
 from posture.solvers.compiled import compile_task, solve_compiled
 from posture.solvers.reduced import ReducedProblem
-
-
-def _prismatic_chain() -> pin.Model:
-    """Every one-DOF joint type in one chain, with offsets and a tip frame."""
-    model = pin.Model()
-    rng = np.random.default_rng(7)
-    joints = [
-        pin.JointModelPX(),
-        pin.JointModelRY(),
-        pin.JointModelPrismaticUnaligned(np.array([1.0, 2.0, -2.0]) / 3.0),
-        pin.JointModelRevoluteUnaligned(np.array([0.0, 0.6, 0.8])),
-        pin.JointModelPZ(),
-        pin.JointModelRX(),
-        pin.JointModelPY(),
-        pin.JointModelRZ(),
-    ]
-    parent = 0
-    for i, joint in enumerate(joints):
-        placement = pin.SE3(pin.rpy.rpyToMatrix(*rng.normal(size=3)), rng.normal(size=3) * 0.2)
-        parent = model.addJoint(parent, joint, placement, f"j{i}")
-    tip = pin.SE3(pin.rpy.rpyToMatrix(0.3, -0.2, 0.1), np.array([0.1, 0.0, 0.05]))
-    model.addFrame(pin.Frame("tip", parent, 0, tip, pin.OP_FRAME))
-    return model
+from tests.utils import one_dof_chain
 
 
 def _ur5() -> pin.Model:
@@ -47,7 +25,7 @@ MODELS = {
     "female_p5": (lambda: load_human("full_body", preset="female_p5").model, ["right_grip"]),
     "iowa15": (lambda: load_human("iowa15").model, None),
     "ur5": (_ur5, ["tool0"]),
-    "all_one_dof_joints": (_prismatic_chain, ["tip"]),
+    "all_one_dof_joints": (one_dof_chain, ["tip"]),
 }
 
 
