@@ -1160,3 +1160,29 @@ def solve(
     )
     total += total2
     return x2, f2, s2, second, outer + outer2, total, counter[0]
+
+
+def warm(verbose: bool = True) -> float:
+    """Compile the kernels (numba caches them on disk) by one solve; returns the seconds.
+
+    ``make install`` runs this once (``python -m posture.solvers.native``), so that the
+    first solve of a session does not wait for the compiler.
+    """
+    import time
+
+    from posture.solvers import solve
+    from posture.task import Task
+
+    if verbose:
+        print("compiling posture's solver kernels with numba (once per install)...", flush=True)
+    t0 = time.perf_counter()
+    result = solve(Task.from_toml("reach_right_hand"))
+    elapsed = time.perf_counter() - t0
+    if verbose:
+        state = "reached" if result.reached else "NOT reached"
+        print(f"solver kernels ready in {elapsed:.1f} s (test solve {state})", flush=True)
+    return elapsed
+
+
+if __name__ == "__main__":
+    warm()
