@@ -8,13 +8,19 @@ start at neutral):
   ``benchmarks/reach_suite.py``);
 - ``path``: targets 5 mm apart on a line, each solve warm-started from the solver's previous
   posture (a viewer dragging a target, a reach-envelope sweep); IPOPT also gets the
-  previous result's multipliers (``warm_start=``).
+  previous result's multipliers (``warm_start=``);
+- ``obstacles``: the catalogue's four hard-obstacle tasks and seeded reaches with an obstacle
+  on the forearm of their obstacle-free optimum (:func:`obstacle_tasks`): IPOPT
+  ``constrained`` and projection, feasibility (reached and every margin held), time with
+  and without the obstacles, and how their optima compare.
 
 Solvers, interleaved per target so that machine noise hits all alike:
 
 - ``ipopt <strategy>`` for ``constrained`` (DIS-CONS), ``weighted`` (MOO),
   ``feasibility_first`` (CONS-DOT) and ``nested`` (DOT-DOT), in CasADi's virtual machine;
-- ``ipopt <strategy> (C)`` with the NLP compiled to C (``compile = True``);
+- ``ipopt <strategy> (C)`` with the NLP compiled to C (``compile = True``), and
+  ``ipopt constrained, no initial guess (C)`` without the reaching start of
+  ``TaskNLP.guess`` (``initial_guess = False``), to show its share;
 - ``posture slsqp`` and ``posture projection`` (``posture.solve``);
 - ``scipy SLSQP``: plain SciPy SLSQP with analytic Jacobians written directly on Pinocchio
   (no posture code), the reference of the speed target.
@@ -26,7 +32,8 @@ discomfort is within 1e-4 relative of the best any solver found, and the median 
 relative to scipy SLSQP. For ``mi10`` a per-point table (the paper's Tables 2 and 3) too.
 
 Run: ``.venv/bin/python benchmarks/mi2004_strategies.py --targets 100``
-(``--nested-targets`` limits the slow nested strategy, ``--write`` appends the tables to
+(``--nested-targets`` limits the slow nested strategy, ``--suites`` picks suites,
+``--solvers`` picks solvers by label prefix, ``--write`` appends the tables to
 ``benchmarks/RESULTS.md``).
 """
 
@@ -85,13 +92,15 @@ def _outcome(task: Task, q: np.ndarray, elapsed: float) -> Outcome:
 Runner = Callable[[Task, np.ndarray, bool], Outcome]
 
 
-def ipopt_solver(strategy: str, compile: bool) -> Runner:
+def ipopt_solver(strategy: str, compile: bool, **options: object) -> Runner:
     last: list = [None]
 
     def run(task: Task, q0: np.ndarray, warm: bool) -> Outcome:
         t0 = time.perf_counter()
         previous = last[0] if warm else None
-        res = solve_ipopt(task, q0, strategy=strategy, compile=compile, warm_start=previous)
+        res = solve_ipopt(
+            task, q0, strategy=strategy, compile=compile, warm_start=previous, **options
+        )
         elapsed = time.perf_counter() - t0
         last[0] = res
         return _outcome(task, res.q, elapsed)
@@ -190,6 +199,10 @@ def solvers(compiled: bool) -> dict[str, Runner]:
     if compiled:
         for strategy in ("constrained", "weighted", "feasibility_first"):
             out[f"ipopt {strategy} (C)"] = ipopt_solver(strategy, True)
+        # The same without the cheap reaching start (TaskNLP.guess): its share of the speed.
+        out["ipopt constrained, no initial guess (C)"] = ipopt_solver(
+            "constrained", True, initial_guess=False
+        )
     out["posture projection"] = posture_solver("projection")
     out["posture slsqp"] = posture_solver("slsqp")
     out["scipy SLSQP"] = scipy_slsqp
@@ -283,18 +296,130 @@ def per_point(outcomes: dict[str, list[Outcome | None]]) -> list[str]:
     return lines
 
 
+CATALOGUE_OBSTACLE_TASKS = (
+    "reach_past_shelf_edge",
+    "reach_into_box",
+    "reach_under_table",
+    "look_past_panel",
+)
+
+
+def obstacle_tasks(count: int, seed: int) -> list[tuple[str, Task]]:
+    """The catalogue's hard-obstacle tasks, then seeded reaches with an obstacle in the way.
+
+    Each synthetic task is a reach of the suite with one primitive (sphere, box, cylinder,
+    cone in turn, randomly oriented) placed on the forearm of its obstacle-free optimum,
+    so that the obstacle always matters; margin 1 cm for the arm's three links.
+    """
+    from posture.obstacles import Box, Cone, Cylinder, Obstacle, Sphere
+
+    out = [(name, Task.from_toml(name)) for name in CATALOGUE_OBSTACLE_TASKS]
+    rng = np.random.default_rng(seed)
+    shapes = (
+        ("sphere", lambda: Sphere(radius=0.05)),
+        ("box", lambda: Box(half_extents=[0.05, 0.04, 0.06])),
+        ("cylinder", lambda: Cylinder(radius=0.03, length=0.2)),
+        ("cone", lambda: Cone(radius=0.05, height=0.1)),
+    )
+    for i, free in enumerate(reach_tasks(count, seed + 7)):
+        q = solve_ipopt(free, free.initial).q
+        elbow = free.human.frame_position(q, "right_elbow")
+        wrist = free.human.frame_position(q, "right_wrist")
+        centre = elbow + rng.uniform(0.3, 0.7) * (wrist - elbow) + rng.normal(size=3) * 0.03
+        kind, make = shapes[i % len(shapes)]
+        obstacle = Obstacle(
+            primitives=(make(),),
+            name=kind,
+            pose={"position": centre.tolist(), "rpy": rng.uniform(-1.0, 1.0, 3).tolist()},
+            margin=0.01,
+            hard=True,
+            links=("right_upper_arm", "right_forearm", "right_hand"),
+        )
+        out.append((f"reach{i}_{kind}", free.replace(obstacles=(obstacle,))))
+    return out
+
+
+def obstacle_table(count: int, seed: int) -> list[str]:
+    """IPOPT (constrained) and projection on hard-obstacle tasks, and without the obstacles."""
+    rows = []
+    for name, task in obstacle_tasks(count, seed):
+        free = task.replace(obstacles=())
+        entry = {"name": name}
+        for label, run in (
+            ("ipopt", lambda t: solve_ipopt(t, t.initial)),
+            ("projection", lambda t: posture.solve(t, method="projection")),
+        ):
+            run(free)  # build the NLPs outside the timings
+            t0 = time.perf_counter()
+            res = run(task)
+            entry[label] = (time.perf_counter() - t0, res)
+            t0 = time.perf_counter()
+            run(free)
+            entry[f"{label} free"] = time.perf_counter() - t0
+        rows.append(entry)
+
+    def feasible(res: object) -> bool:
+        return bool(res.reached and res.info.get("clear", False))  # type: ignore[attr-defined]
+
+    lines = [
+        f"#### Hard obstacles: {len(CATALOGUE_OBSTACLE_TASKS)} catalogue tasks and {count} "
+        "reaches with an obstacle on the obstacle-free forearm",
+        "",
+        "| solver | n | feasible (reached, every margin held) | median [ms] | p95 [ms] "
+        "| median without obstacles [ms] | median with / without |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label in ("ipopt", "projection"):
+        times = np.array([r[label][0] for r in rows])
+        free_times = np.array([r[f"{label} free"] for r in rows])
+        ok = np.mean([feasible(r[label][1]) for r in rows])
+        lines.append(
+            f"| {label} | {len(rows)} | {100 * ok:.0f} % | {1e3 * np.median(times):.1f} | "
+            f"{1e3 * np.percentile(times, 95):.1f} | {1e3 * np.median(free_times):.2f} | "
+            f"{np.median(times / free_times):.0f}x |"
+        )
+    both = [r for r in rows if feasible(r["ipopt"][1]) and feasible(r["projection"][1])]
+    rel = np.array([r["ipopt"][1].objective / r["projection"][1].objective - 1 for r in both])
+    lines += [
+        "",
+        f"Objective of IPOPT relative to projection where both are feasible ({len(both)} "
+        f"tasks): the same within 1e-3 on {100 * np.mean(np.abs(rel) <= 1e-3):.0f} %, "
+        f"IPOPT lower on {100 * np.mean(rel < -1e-3):.0f} %, higher on "
+        f"{100 * np.mean(rel > 1e-3):.0f} % (different local optima); catalogue tasks: "
+        + ", ".join(
+            f"{r['name']} {r['ipopt'][1].objective / r['projection'][1].objective - 1:+.1e}"
+            for r in rows[: len(CATALOGUE_OBSTACLE_TASKS)]
+        )
+        + ".",
+    ]
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--targets", type=int, default=100, help="targets of the reach suite")
     parser.add_argument("--nested-targets", type=int, default=20, help="nested runs per suite")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--suites", default="mi10,reach,path")
+    parser.add_argument("--suites", default="mi10,reach,path,obstacles")
     parser.add_argument("--path-targets", type=int, default=40, help="targets of the path")
+    parser.add_argument(
+        "--obstacle-targets", type=int, default=16, help="synthetic tasks of the obstacles suite"
+    )
     parser.add_argument("--no-compile", action="store_true", help="skip the compiled variants")
+    parser.add_argument(
+        "--solvers",
+        default="",
+        help="only these solvers (comma-separated label prefixes, e.g. 'ipopt constrained,scipy')",
+    )
     parser.add_argument("--write", action="store_true", help="append to benchmarks/RESULTS.md")
     args = parser.parse_args()
 
     runners = solvers(compiled=not args.no_compile)
+    if args.solvers:
+        wanted = [w.strip() for w in args.solvers.split(",") if w.strip()]
+        runners = {k: v for k, v in runners.items() if any(k.startswith(w) for w in wanted)}
+        if "scipy SLSQP" not in runners:
+            runners["scipy SLSQP"] = scipy_slsqp  # the reference of the ratios
     lines = [
         f"### IPOPT strategies (Mi et al. 2004) vs SLSQP and projection, "
         f"{dt.date.today().isoformat()}",
@@ -325,6 +450,8 @@ def main() -> None:
             outcomes,
             builds,
         ) + [""]
+    if "obstacles" in suites:
+        lines += obstacle_table(args.obstacle_targets, args.seed) + [""]
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write:

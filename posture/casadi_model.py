@@ -51,6 +51,7 @@ __all__ = [
     "SUPPORTED_JOINTS",
     "SymbolicKinematics",
     "cache_directory",
+    "compile_function",
     "compile_nlpsol",
     "compiler_available",
     "model_fingerprint",
@@ -497,22 +498,59 @@ def compile_nlpsol(
         SolverError: If the compiler fails.
     """
     ca = require_casadi()
+    _require_compiler()
+    plain = ca.nlpsol(name, "ipopt", nlp, options)
+    library = _compiled_library(name, plain.generate_dependencies, flags, directory)
+    return ca.nlpsol(name, "ipopt", str(library), options)
+
+
+def compile_function(
+    function: casadi.Function,
+    *,
+    flags: Sequence[str] = ("-O1",),
+    directory: Path | None = None,
+) -> casadi.Function:
+    """A CasADi function as compiled C (``casadi.external``), cached on disk by content.
+
+    As :func:`compile_nlpsol`, for a plain function (no derivatives are generated: use it
+    for functions that are only evaluated).
+
+    Raises:
+        SolverNotAvailable: If no C compiler is found.
+        SolverError: If the compiler fails.
+    """
+    ca = require_casadi()
+    _require_compiler()
+    name = function.name()
+    library = _compiled_library(name, function.generate, flags, directory)
+    return ca.external(name, str(library))
+
+
+def _require_compiler() -> str:
     compiler = compiler_available()
     if compiler is None:
         raise SolverNotAvailable(
             "compiled evaluation needs a C compiler (gcc, cc or clang, or $CC); set "
             "compile = false to evaluate the NLP in CasADi's virtual machine"
         )
-    plain = ca.nlpsol(name, "ipopt", nlp, options)
+    return compiler
+
+
+def _compiled_library(
+    name: str, generate: Any, flags: Sequence[str], directory: Path | None
+) -> Path:
+    """Generate C with ``generate(file_name)``, compile it once, return the library's path."""
+    ca = require_casadi()
+    compiler = _require_compiler()
     folder = Path(directory) if directory is not None else cache_directory()
     folder.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         source = Path(tmp) / f"{name}.c"
         cwd = os.getcwd()
         try:
-            # generate_dependencies writes into the working directory.
+            # CasADi's code generators write into the working directory.
             os.chdir(tmp)
-            plain.generate_dependencies(source.name)
+            generate(source.name)
         finally:
             os.chdir(cwd)
         text = source.read_bytes()
@@ -524,8 +562,8 @@ def compile_nlpsol(
             done = subprocess.run(cmd, capture_output=True, text=True, check=False)
             if done.returncode != 0:
                 raise SolverError(
-                    f"compiling the NLP with {compiler} failed: {done.stderr.strip()[:500]}"
+                    f"compiling {name} with {compiler} failed: {done.stderr.strip()[:500]}"
                 )
             # Atomic, so that concurrent processes never load a half-written library.
             os.replace(partial, library)
-    return ca.nlpsol(name, "ipopt", str(library), options)
+    return library

@@ -21,10 +21,18 @@ A spec is split in two:
 Entries are looked up along the class's MRO, so a subclass of a goal inherits its
 parent's symbolic form unless it registers its own with :func:`register_goal` or
 :func:`register_cost`.
+
+Hard obstacles (:class:`posture.obstacles.ClearanceConstraint`) are the exception to
+"one symbolic formula": their links' capsule end points are symbolic
+(:func:`capsule_ends`), the capsule-primitive distances are the NumPy primitives called
+back from CasADi (:class:`ClearanceRows`), so that both sides use the same distance code
+for every primitive, including the root searches of the cylinder, cone and envelopes.
+The FIRAS potential of soft obstacles has no CasADi form yet.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -59,9 +67,14 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "COSTS",
+    "CURVATURE_RANGE",
     "GOALS",
+    "ClearanceRows",
     "ParameterSet",
     "SymbolicForm",
+    "capsule_ends",
+    "clearance_layout",
+    "clearance_structure",
     "cost_structure",
     "cost_value",
     "goal_blocks",
@@ -668,3 +681,320 @@ register_cost(
         expression=_barrier_value,
     ),
 )
+
+
+# Hard clearance constraints (obstacles) ------------------------------------------------------
+#
+# The signed capsule-primitive distances of posture.obstacles (Khatib 1986, Appendices
+# I-III) find the closest point of a link by case analysis and, for cylinders, cones and
+# the n-ellipsoid envelopes, by a root search: they have no closed form in CasADi. The
+# IPOPT formulation therefore writes the *kinematics* of each protected link symbolically
+# (its capsule end points m1(q), m2(q), exact to every derivative) and evaluates the
+# *geometry* with the NumPy primitives themselves, as a CasADi callback of the end points
+# with the analytic gradients d rho / d m1 = (1 - lambda) n, d rho / d m2 = lambda n of
+# posture.obstacles.primitives. Both solvers thus hold the very same distances.
+
+
+def clearance_layout(constraint: Any) -> tuple[tuple[Any, ...], tuple[tuple[int, int, int], ...]]:
+    """The links and rows of a bound :class:`~posture.obstacles.ClearanceConstraint`.
+
+    Returns:
+        ``(links, rows)``: the protected :class:`~posture.obstacles.Link` objects in order
+        of first use, and one ``(obstacle index, link position in links, primitive index)``
+        per constraint row, in the row order of ``ClearanceConstraint.constraints``
+        (obstacle, then protected link, then primitive).
+
+    Raises:
+        SolverError: If the constraint is not bound to a human.
+    """
+    link_set = getattr(constraint, "_links", None)
+    protected = getattr(constraint, "_protected", ())
+    if link_set is None:
+        raise SolverError("the clearance constraint is not bound to a human: call .bind(human)")
+    order: dict[int, int] = {}
+    rows = []
+    for o, (obstacle, indices) in enumerate(zip(constraint.obstacles, protected, strict=True)):
+        for i in indices:
+            position = order.setdefault(int(i), len(order))
+            rows += [(o, position, k) for k in range(len(obstacle.primitives))]
+    links = tuple(link_set.links[i] for i in order)
+    return links, tuple(rows)
+
+
+def clearance_structure(constraint: Any) -> tuple:
+    """Hashable structure of a bound clearance constraint: what its NLP rows depend on.
+
+    The end points of each protected link (frames and offsets) and the row layout; the
+    obstacles' geometry, poses, margins, tolerances, the link radii and the time are read
+    when the constraint is evaluated, so tasks that differ only in those share one NLP.
+    """
+    links, rows = clearance_layout(constraint)
+    ends = tuple(
+        (link.start, tuple(link.start_offset.tolist()), link.end, tuple(link.end_offset.tolist()))
+        for link in links
+    )
+    return ends, rows
+
+
+def capsule_ends(links: Sequence[Any], kin: SymbolicKinematics) -> Any:
+    """End points [m1; m2] of each link, world, stacked, (6 L, 1) SX [m].
+
+    A point p fixed in a frame f is oMf.translation + oMf.rotation p, as
+    :class:`posture.obstacles.LinkSet` computes it with Pinocchio.
+    """
+    ca = require_casadi()
+    out = []
+    for link in links:
+        for frame, offset in ((link.start, link.start_offset), (link.end, link.end_offset)):
+            rot, pos = kin.frame_placement(frame)
+            out.append(pos + rot @ ca.DM(offset) if np.any(offset) else pos)
+    return ca.vertcat(*out) if out else ca.SX(0, 1)
+
+
+#: Rows farther than this from their margin [m] get no distance curvature
+#: (:meth:`ClearanceRows.curvature`).
+CURVATURE_RANGE = float("inf")
+
+
+class ClearanceRows:
+    """Clearances c = d - margin [m] of the rows of a clearance constraint.
+
+    A function of the stacked capsule end points (:func:`capsule_ends`), evaluated with
+    the NumPy primitives of the constraint currently bound (:meth:`bind`): c >= 0 is the
+    hard constraint distance >= margin (``ClearanceConstraint.constraints`` is
+    -c / tolerance). The rows stay in metres: with the joints in radians their gradients
+    are lever arms below a metre, which IPOPT handles best unscaled (on the catalogue and
+    test obstacle tasks, rows divided by the 1 mm tolerance took two to four times more
+    iterations and failed more often). The last evaluation is cached (IPOPT asks for the
+    values and the Jacobian at the same point).
+
+    Args:
+        layout: :func:`clearance_layout` of a constraint of this structure.
+    """
+
+    def __init__(self, layout: tuple[tuple[Any, ...], tuple[tuple[int, int, int], ...]]):
+        self.links, self.rows = layout
+        self.count = len(self.rows)
+        self.width = 6 * len(self.links)
+        self.constraint: Any = None
+        self.evaluations = 0
+        self._radii: tuple[float, ...] = ()
+        self._last: tuple[bytes, np.ndarray, np.ndarray, dict] | None = None
+        self._sparsity: Any = None
+        self._curvature_sparsity: Any = None
+        self._functions: dict[str, Any] = {}
+        self._curvature_index: tuple[np.ndarray, ...] = ()
+        self._nonzeros: tuple[np.ndarray, np.ndarray] = (np.zeros(0, int), np.zeros(0, int))
+
+    def bind(self, constraint: Any) -> None:
+        """Evaluate with ``constraint`` from now on (a constraint of the same structure)."""
+        links, rows = clearance_layout(constraint)
+        if rows != self.rows or len(links) != len(self.links):
+            raise SolverError("internal error: clearance constraint of another structure")
+        self.constraint = constraint
+        self._radii = tuple(link.radius for link in links)
+        self._last = None
+
+    def evaluate(self, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Values (c,) and Jacobian (c, 6 L) at the stacked end points ``ends`` (6 L,)."""
+        self._distances(ends)
+        return self._last[1], self._last[2]  # type: ignore[index]
+
+    def _distances(self, ends: np.ndarray) -> dict[tuple[int, int], Any]:
+        """The segment distances of every (obstacle, link) pair at ``ends``, cached."""
+        if self.constraint is None:
+            raise SolverError("internal error: clearance rows evaluated before bind()")
+        ends = np.asarray(ends, dtype=float).reshape(-1)
+        key = ends.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[3]
+        self.evaluations += 1
+        obstacles = self.constraint.obstacles
+        t = float(self.constraint.time)
+        values = np.empty(self.count)
+        jac = np.zeros((self.count, self.width))
+        found: dict[tuple[int, int], Any] = {}
+        for r, (o, link, k) in enumerate(self.rows):
+            pair = found.get((o, link))
+            if pair is None:
+                a, b = ends[6 * link : 6 * link + 3], ends[6 * link + 3 : 6 * link + 6]
+                pair = found[(o, link)] = obstacles[o].segment_distances(a, b, self._radii[link], t)
+            d = pair[k]
+            values[r] = d.distance - obstacles[o].margin
+            jac[r, 6 * link : 6 * link + 3] = d.grad_start
+            jac[r, 6 * link + 3 : 6 * link + 6] = d.grad_end
+        self._last = (key, values, jac, found)
+        return found
+
+    def curvature(self, ends: np.ndarray) -> np.ndarray:
+        r"""Hessian of each row with respect to its link's end points u = (m1, m2), (c, 6, 6).
+
+        With m = (1 - lambda) m1 + lambda m2 = B u the link's closest point, n and G the
+        gradient and Hessian of the primitive's point distance at m, and delta = m2 - m1,
+
+        .. math::
+
+            \nabla^2 d = B^T G B - \frac{g g^T}{\delta^T G \delta}, \qquad
+            g = \begin{bmatrix} -n \\ n \end{bmatrix} + B^T G \delta,
+
+        the second term only when lambda is strictly inside (0, 1) (the closest point
+        moves along the link; at an end it stays there) and delta^T G delta > 0 (a link
+        parallel to a face has a kink, not a curvature). G is the forward difference of
+        the analytic normal n (3 point queries, h = 1e-6 m). It is zero inside a solid,
+        where the normal jumps between faces, and for rows farther than
+        :data:`CURVATURE_RANGE` from their margin, whose multipliers are negligible (the
+        Hessian of the Lagrangian weighs each row's curvature by its multiplier).
+        """
+        found = self._distances(ends)
+        ends = np.asarray(ends, dtype=float).reshape(-1)
+        obstacles = self.constraint.obstacles  # type: ignore[union-attr]
+        t = float(self.constraint.time)  # type: ignore[union-attr]
+        out = np.zeros((self.count, 6, 6))
+        h = 1e-6
+        eye = np.eye(3)
+        for r, (o, link, k) in enumerate(self.rows):
+            d = found[(o, link)][k]
+            obstacle = obstacles[o]
+            if d.distance + self._radii[link] <= 0.0:
+                continue
+            if d.distance - obstacle.margin > CURVATURE_RANGE:
+                continue
+            placement = obstacle.pose.at(t)
+            rot, origin = placement.rotation, placement.translation
+            prim = obstacle.primitives[k]
+            m = rot.T @ (d.point - origin)
+            n0 = rot.T @ d.normal
+            g = np.empty((3, 3))
+            for j in range(3):
+                g[:, j] = (prim.point_distance(m + h * eye[j], t).gradient - n0) / h
+            g = rot @ (0.5 * (g + g.T)) @ rot.T
+            lam = d.lam
+            b = np.hstack([(1.0 - lam) * eye, lam * eye])
+            hess = b.T @ g @ b
+            delta = ends[6 * link + 3 : 6 * link + 6] - ends[6 * link : 6 * link + 3]
+            along = float(delta @ g @ delta)
+            if 0.0 < lam < 1.0 and along > 1e-12 * max(float(delta @ delta), 1e-12):
+                cross = np.concatenate([-d.normal, d.normal]) + b.T @ (g @ delta)
+                hess -= np.outer(cross, cross) / along
+            out[r] = hess
+        return out
+
+    def sparsity(self) -> Any:
+        """Sparsity of the Jacobian, (c, 6 L): row r depends on its link's six coordinates."""
+        if self._sparsity is None:
+            ca = require_casadi()
+            rows, cols = [], []
+            for r, (_, link, _) in enumerate(self.rows):
+                rows += [r] * 6
+                cols += list(range(6 * link, 6 * link + 6))
+            sp = ca.Sparsity.triplet(self.count, self.width, rows, cols)
+            self._sparsity = sp
+            self._nonzeros = tuple(np.array(v, dtype=int) for v in sp.get_triplet())
+        return self._sparsity
+
+    def curvature_sparsity(self) -> Any:
+        """Sparsity of d vec(J) / d ends, (c 6 L, 6 L): row r's 6 x 6 block of its link."""
+        if self._curvature_sparsity is None:
+            ca = require_casadi()
+            c = self.count
+            rows, cols, index = [], [], []
+            for r, (_, link, _) in enumerate(self.rows):
+                for j in range(6):
+                    for k in range(6):
+                        rows.append(r + c * (6 * link + j))
+                        cols.append(6 * link + k)
+                        index.append((r, j, k))
+            sp = ca.Sparsity.triplet(c * self.width, self.width, rows, cols)
+            # Nonzero order of the sparsity -> (row, j, k) of the curvature blocks.
+            lookup = {(a, b): i for a, b, i in zip(rows, cols, index, strict=True)}
+            nz_rows, nz_cols = sp.get_triplet()
+            picks = [lookup[(a, b)] for a, b in zip(nz_rows, nz_cols, strict=True)]
+            self._curvature_sparsity = sp
+            self._curvature_index = tuple(np.array(v, dtype=int) for v in zip(*picks, strict=True))
+        return self._curvature_sparsity
+
+    def curvature_dm(self, hess: np.ndarray) -> Any:
+        """Curvature blocks (c, 6, 6) as a DM of :meth:`curvature_sparsity`."""
+        ca = require_casadi()
+        sp = self.curvature_sparsity()
+        r, j, k = self._curvature_index
+        return ca.DM(sp, hess[r, j, k])
+
+    def sparse(self, jac: np.ndarray) -> Any:
+        """A dense Jacobian (c, 6 L) as a DM of :meth:`sparsity`."""
+        ca = require_casadi()
+        sp = self.sparsity()
+        rows, cols = self._nonzeros
+        return ca.DM(sp, jac[rows, cols])
+
+    def function(self, name: str = "clearance") -> Any:
+        """A CasADi function ``ends (6 L, 1) -> c (c, 1)`` with an analytic Jacobian.
+
+        Its second derivative is :meth:`curvature` (the distance's own curvature with
+        respect to the end points: zero on the faces of a box or a half-space, ~1/rho at
+        edges, vertices and curved surfaces); through the symbolic end points, the Hessian
+        of the Lagrangian also holds the kinematic curvature sum_r mu_r grad(rho_r) .
+        d^2 m / dq^2 exactly.
+        """
+        # CasADi calls back into the Python object: it must live as long as these rows.
+        fn = self._functions.get(name)
+        if fn is None:
+            fn = self._functions[name] = _clearance_callback_class()(name, self, 0)
+        return fn
+
+
+@functools.cache
+def _clearance_callback_class() -> type:
+    """The CasADi callback class of :class:`ClearanceRows` (defined once CasADi is imported)."""
+    ca = require_casadi()
+
+    class ClearanceCallback(ca.Callback):  # type: ignore[misc]
+        """Level 0: ends -> c; level 1: (ends, c) -> dc/dends; level 2: structural zeros.
+
+        A Jacobian callback has the inputs of the function it differentiates followed by
+        that function's nominal outputs, and one output per (output, input) pair.
+        """
+
+        def __init__(self, name: str, rows: ClearanceRows, level: int):
+            ca.Callback.__init__(self)
+            self.rows, self.level = rows, level
+            self._derivative: Any = None
+            self.construct(name, {"enable_fd": False})
+
+        def get_n_in(self) -> int:
+            return (1, 2, 3)[self.level]
+
+        def get_n_out(self) -> int:
+            return (1, 1, 2)[self.level]
+
+        def get_sparsity_in(self, i: int) -> Any:
+            c, w = self.rows.count, self.rows.width
+            shapes = [ca.Sparsity.dense(w, 1), ca.Sparsity.dense(c, 1), self.rows.sparsity()]
+            return shapes[i]
+
+        def get_sparsity_out(self, i: int) -> Any:
+            c, w = self.rows.count, self.rows.width
+            if self.level == 0:
+                return ca.Sparsity.dense(c, 1)
+            if self.level == 1:
+                return self.rows.sparsity()
+            return self.rows.curvature_sparsity() if i == 0 else ca.Sparsity(c * w, c)
+
+        def eval(self, arg: Sequence[Any]) -> list[Any]:
+            if self.level == 2:
+                c, w = self.rows.count, self.rows.width
+                hess = self.rows.curvature(np.array(arg[0], dtype=float))
+                return [self.rows.curvature_dm(hess), ca.DM(ca.Sparsity(c * w, c))]
+            values, jac = self.rows.evaluate(np.array(arg[0], dtype=float))
+            if self.level == 0:
+                return [ca.DM(values)]
+            return [self.rows.sparse(jac)]
+
+        def has_jacobian(self) -> bool:
+            return self.level < 2
+
+        def get_jacobian(self, name: str, inames: Any, onames: Any, opts: Any) -> Any:
+            self._derivative = type(self)(name, self.rows, self.level + 1)
+            return self._derivative
+
+    return ClearanceCallback

@@ -35,14 +35,41 @@ the joint limits of eq. 18:
     where the others stop on the 0.1 mm tolerance, its cost is a few 1e-4 higher. Like the
     paper's DOT-DOT it is the slowest: one inner IPOPT solve per outer iteration.
 
+Hard obstacles (Khatib 1986; ``[[obstacles]]`` with ``hard = true``): every (obstacle,
+primitive, protected link) row of :class:`posture.obstacles.ClearanceConstraint` becomes
+the inequality c = d(q) - margin >= 0 [m], with the very distances of the NumPy side: the
+capsule end points m1(q), m2(q) are symbolic, the capsule-primitive distance is the NumPy
+primitive itself behind a CasADi callback (:class:`posture.casadi_terms.ClearanceRows`)
+with its analytic gradient (d rho / d m1 = (1 - lambda) n, d rho / d m2 = lambda n) and
+its curvature. The Hessian of the Lagrangian stays exact for the kinematics (through the
+symbolic end points) and for the distance wherever it is smooth: the curvature of the
+point distance is a finite difference of the analytic normal, and the closest point's
+motion along the link enters in closed form (:meth:`ClearanceRows.curvature`). Symbolic
+distances were not used because the cylinder, cone and envelope cases need a root
+search, and the box and cylinder cases a case analysis, that CasADi cannot write without
+approximation; a limited-memory Hessian took hundreds of iterations more. The obstacles
+make the problem nonconvex, so ``constrained`` and ``weighted`` first solve the
+obstacle-free problem: if its posture keeps every margin it is the answer, otherwise the
+full problem is solved from it and from q0, and the better result is kept (see
+:func:`_solve_once`); ``feasibility_first`` reaches without the obstacles, then solves
+with them; ``nested`` holds the clearances of y*(z) in its outer problem (slow, and not
+reliable with obstacles). Moving obstacles are placed at the constraint's time, as in
+:meth:`posture.task.Task.evaluate`. ``Result.info`` holds ``clear``, ``clearances`` and
+each row's multiplier, d(objective)/d(margin).
+
 Speed: the NLP of a task is built once per *task structure* (human, goal kinds and
-frames, hard flags, cost kinds and their joint sets, active joints, constraint counts) and
-reused for every task with that structure: targets, weights, tolerances, neutral and
-initial postures are NLP parameters (:class:`TaskNLP`). IPOPT starts from q0, and
-``warm_start=<previous result>`` also reuses that solution's slacks and multipliers (a
-neighbouring target then takes about three iterations). ``compile = True`` generates C
-code for the NLP functions and compiles it with the system compiler, cached on disk by
-content (:func:`posture.casadi_model.compile_nlpsol`).
+frames, hard flags, cost kinds and their joint sets, active joints, constraint counts,
+the protected links of hard obstacles) and reused for every task with that structure:
+targets, weights, tolerances, neutral and initial postures are NLP parameters
+(:class:`TaskNLP`), obstacle geometry is read at solve time. IPOPT starts from a cheap
+reaching posture (:meth:`TaskNLP.guess`: weighted least-norm Newton steps from q0, about
+20 % fewer iterations from the neutral posture) with options tuned for these small NLPs
+(:data:`_SPEED_OPTIONS`), and ``warm_start=<previous result>`` reuses that solution's
+slacks and multipliers (a neighbouring target then takes about three iterations).
+``compile = True`` generates C code for the NLP functions and compiles it with the system
+compiler, cached on disk by content (:func:`posture.casadi_model.compile_nlpsol`); with
+hard obstacles only the obstacle-free phase is compiled (the callback stays in Python).
+Measured in ``benchmarks/mi2004_strategies.py``.
 
 The entry point is :func:`solve_ipopt`; ``posture.solve(task, method="ipopt", ...)``
 dispatches to it.
@@ -50,10 +77,11 @@ dispatches to it.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 import weakref
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -72,6 +100,7 @@ from posture.task import Evaluation, Task
 
 __all__ = [
     "DEFAULT_OPTIONS",
+    "GUESS_STEPS",
     "STRATEGIES",
     "WEIGHTED_TOLERANCE",
     "TaskNLP",
@@ -105,16 +134,21 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "hessian": "exact",
     "compile": False,
     "linear_solver": "mumps",
+    "initial_guess": True,
     "print_level": 0,
     "ipopt_options": {},
     "warm_start": None,
 }
 
 _HESSIANS = ("exact", "limited-memory")
+#: Newton steps of :meth:`TaskNLP.guess`.
+GUESS_STEPS = 8
 # Hard constraints are held with this relative margin, so that IPOPT's final constraint
 # violation (<= constr_viol_tol) never pushes a goal past its tolerance.
 _MARGIN = 1e-7
 _CONSTR_VIOL_TOL = 1e-9
+# Clearance rows d - margin >= this [m] (see TaskNLP.with_clearance).
+_CLEARANCE_GUARD = 1e-8
 
 
 # The task as an NLP ------------------------------------------------------------------------
@@ -128,23 +162,21 @@ def _linear_structure(task: Task) -> tuple[int, int]:
 def task_structure(task: Task) -> tuple:
     """Hashable structure of a task: what its NLP's expression graph depends on.
 
-    Two tasks of the same human with the same structure share one :class:`TaskNLP`.
+    Two tasks of the same human with the same structure share one :class:`TaskNLP`. Hard
+    obstacles enter by their protected links' end points and row layout
+    (:func:`posture.casadi_terms.clearance_structure`); their geometry, poses, margins and
+    the time are read at solve time.
 
     Raises:
-        SolverError: If a goal or cost term has no CasADi form, or the task has hard
-            obstacles (their clearance constraints have none yet).
+        SolverError: If a goal or cost term has no CasADi form.
     """
-    if getattr(task, "clearance", None) is not None:
-        raise SolverError(
-            "method 'ipopt' cannot hold hard obstacles yet (their clearance constraints "
-            "have no CasADi form); use method 'projection' or 'slsqp', or make the "
-            "obstacles soft"
-        )
+    clearance = task.clearance
     return (
         tuple(terms.goal_structure(g) for g in task.goals),
         tuple(terms.cost_structure(c) for c in task.bound_costs),
         tuple(int(i) for i in task.active),
         _linear_structure(task),
+        None if clearance is None else terms.clearance_structure(clearance),
     )
 
 
@@ -174,12 +206,18 @@ class TaskNLP:
         hard: Squared normalised hard-goal constraints g_b <= 0, (c, 1).
         lifted: ``e_b sqrt(k_b) - s_b`` (= 0), (n_s, 1).
         balls: ``||s_b||^2`` (<= 1), (c, 1).
-        scaled_blocks: ``e_b sqrt(k_b)`` stacked, (n_s, 1) (slack start values).
+        scaled_blocks: ``e_b sqrt(k_b)`` stacked, (n_s, 1).
+        block_scales: sqrt(k_b) of each entry of ``scaled_blocks``, (n_s, 1) (of p only).
         linear_eq: A_eq q - b_eq (= 0), (m_eq, 1).
         linear_in: A_in q - b_in (<= 0), (m_in, 1).
         term_values: Unweighted value of each cost term, in task order.
         goal_residuals: Residual of each goal, in task order.
         q: The full posture as a function of x and p, (nq, 1).
+        capsule_ends: End points of the links protected by hard obstacles, (6 L, 1) [m].
+        clearance: Their clearance rows d - margin [m]
+            (:class:`posture.casadi_terms.ClearanceRows`, bound to a task's constraint by
+            :meth:`bind`), or ``None`` without hard obstacles.
+        has_clearance: Whether the task has hard obstacles.
     """
 
     def __init__(self, task: Task):
@@ -211,6 +249,7 @@ class TaskNLP:
         self._nparams = par.size
 
         residuals, soft, distance, hard, scaled, reach = [], ca.SX(0), ca.SX(0), [], [], []
+        scales = []
         for goal, gp in zip(task.goals, goal_params, strict=True):
             r = terms.goal_residual(goal, kin, gp)
             residuals.append(r)
@@ -220,6 +259,7 @@ class TaskNLP:
                 for e, k in terms.goal_blocks(goal, kin, gp):
                     hard.append(k * ca.dot(e, e) - 1.0)
                     scaled.append(ca.sqrt(k) * e)
+                    scales.append(ca.sqrt(k) * ca.SX.ones(e.numel()))
             else:
                 soft += gp["weight"] * ca.dot(r, r)
         values, cost = [], ca.SX(0)
@@ -228,6 +268,9 @@ class TaskNLP:
             values.append(v)
             cost += cp["weight"] * v
         q_sym = kin.q
+        clearance = task.clearance
+        layout = None if clearance is None else terms.clearance_layout(clearance)
+        ends = ca.SX(0, 1) if layout is None else terms.capsule_ends(layout[0], kin)
         lin_eq = lin["a_eq"] @ q_sym - lin["b_eq"] if m_eq else ca.SX(0, 1)
         lin_in = lin["a_in"] @ q_sym - lin["b_in"] if m_in else ca.SX(0, 1)
 
@@ -246,6 +289,7 @@ class TaskNLP:
             ca.vertcat(*reach) if reach else ca.SX(0, 1),
             lin_eq,
             lin_in,
+            ends,
         ]
         exprs += values + residuals
         exprs = ca.substitute(exprs, [q_sym], [q_full])
@@ -258,9 +302,10 @@ class TaskNLP:
             self.reach,
             self.linear_eq,
             self.linear_in,
-        ) = exprs[:8]
-        self.term_values = tuple(exprs[8 : 8 + len(values)])
-        self.goal_residuals = tuple(exprs[8 + len(values) :])
+            self.capsule_ends,
+        ) = exprs[:9]
+        self.term_values = tuple(exprs[9 : 9 + len(values)])
+        self.goal_residuals = tuple(exprs[9 + len(values) :])
         self.objective = self.cost + self.soft
         self.q = q_full
         self.p = par.symbol
@@ -268,15 +313,25 @@ class TaskNLP:
         sizes = [int(e.numel()) for e in scaled]
         self.s = ca.SX.sym("s", sum(sizes))
         self.lifted = self.scaled_blocks - self.s
+        # sqrt(k_b) of each entry of the stacked blocks (a function of p only).
+        self.block_scales = ca.vertcat(*scales) if scales else ca.SX(0, 1)
         cuts = np.cumsum([0, *sizes])
         self.balls = ca.vertcat(
             *(ca.dot(self.s[a:b], self.s[a:b]) for a, b in zip(cuts[:-1], cuts[1:], strict=True))
         )
         self._block_cuts = cuts
-        self._scaled_fun = ca.Function("scaled_blocks", [self.x, self.p], [self.scaled_blocks])
         self.t = ca.SX.sym("t", self.reach.numel())
         self._reach_fun = ca.Function("reach", [self.x, self.p], [self.reach])
+        # Hard obstacles: c = d - margin >= 0 [m] per (obstacle, link, primitive), the
+        # NumPy distances of the capsule end points (posture.casadi_terms.ClearanceRows).
+        self.clearance = None if layout is None else terms.ClearanceRows(layout)
+        self.has_clearance = self.clearance is not None
+        self._ends_fun = ca.Function("capsule_ends", [self.x, self.p], [self.capsule_ends])
+        # Kept alive here: CasADi calls back into this Python object.
+        self._clearance_fn = None if self.clearance is None else self.clearance.function()
         self._solvers: dict[Any, Any] = {}
+        self._bounds: dict[str | None, tuple[np.ndarray, np.ndarray]] = {}
+        self._guess_functions: dict[bool, Any] = {}
 
     # Numbers -------------------------------------------------------------------------------
 
@@ -315,29 +370,90 @@ class TaskNLP:
         return self._ca.SX(0, 1)
 
     def bounds(self, mode: str | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Joint limits of the active joints, then free slacks of ``mode``, (n + k,) each."""
-        lo, hi = self.human.lower[self.active].copy(), self.human.upper[self.active].copy()
-        k = int(self.slacks(mode).numel())
-        return np.concatenate([lo, np.full(k, -np.inf)]), np.concatenate([hi, np.full(k, np.inf)])
+        """Joint limits of the active joints, then free slacks of ``mode``, (n + k,) each.
+
+        Cached: the arrays are shared, do not modify them.
+        """
+        cached = self._bounds.get(mode)
+        if cached is None:
+            lo, hi = self.human.lower[self.active], self.human.upper[self.active]
+            k = int(self.slacks(mode).numel())
+            cached = self._bounds[mode] = (
+                np.concatenate([lo, np.full(k, -np.inf)]),
+                np.concatenate([hi, np.full(k, np.inf)]),
+            )
+        return cached
 
     def start(self, x0: np.ndarray, p: np.ndarray, mode: str | None) -> np.ndarray:
         """Initial point: x0, then the slacks of ``mode``.
 
-        ``"ball"``: s_b = e_b(x0) sqrt(k_b), pulled into half the unit ball (the equality
-        starts violated, the ball strictly feasible). ``"reach"``: t = r(x0), consistent.
+        ``"ball"``: s_b = 0, the centre of the tolerance ball (the equality e_b sqrt(k_b) =
+        s_b starts violated, the ball strictly feasible; starting s_b on the way to
+        e_b(x0) sqrt(k_b) made no difference to IPOPT's iterations on the benchmark suites
+        and cost a function call). ``"reach"``: t = r(x0), consistent.
         """
         x0 = np.asarray(x0, dtype=float)
         if mode == "ball" and self.s.numel():
-            s0 = np.array(self._scaled_fun(x0, p), dtype=float).reshape(-1)
-            cuts = self._block_cuts
-            for a, b in zip(cuts[:-1], cuts[1:], strict=True):
-                norm = float(np.linalg.norm(s0[a:b]))
-                if norm > 0.5:
-                    s0[a:b] *= 0.5 / norm
-            return np.concatenate([x0, s0])
+            return np.concatenate([x0, np.zeros(int(self.s.numel()))])
         if mode == "reach" and self.t.numel():
             return np.concatenate([x0, np.array(self._reach_fun(x0, p)).reshape(-1)])
         return x0
+
+    def guess(self, x0: np.ndarray, p: np.ndarray, compile: bool = False) -> np.ndarray:
+        """A cheap start near the reach manifold: least-norm Newton steps, (n,).
+
+        From x0, :data:`GUESS_STEPS` steps dx = -A^T (A A^T)^-1 e on the hard goals'
+        blocks and the linear equalities e(x) = 0 (A = de/dx, over the joints not held),
+        each step at most 0.5 rad and clipped to the joint limits; a joint that hits a limit
+        is held there for the remaining steps. The smallest joint motion that reaches: from
+        the neutral posture, a posture near the least uncomfortable one that reaches, so
+        IPOPT starts next to the goal instead of with a reach error of tens of centimetres
+        (about 25 % fewer iterations on the reach suite, 30 % on the Mi et al. targets, and
+        fewer poor local optima: ``benchmarks/mi2004_strategies.py``). Weighting the steps
+        by the objective's Hessian diagonal did no better: at the neutral posture the
+        one-sided weights of a discomfort cost leave some joints without curvature, which
+        then swing to their limits. One compiled or virtual-machine call (~0.05-0.1 ms);
+        the result is finite and within the limits.
+        """
+        fn = self._guess_functions.get(compile)
+        if fn is None:
+            fn = self._guess_functions[compile] = self._guess_function(compile)
+        x = np.array(fn(x0, p), dtype=float).reshape(-1)
+        if not np.all(np.isfinite(x)):
+            return np.asarray(x0, dtype=float)
+        lo, hi = self.bounds()
+        return np.clip(x, lo, hi)
+
+    def _guess_function(self, compile: bool) -> Any:
+        ca = self._ca
+        x, p, n = self.x, self.p, int(self.x.numel())
+        e = self.scaled_blocks / self.block_scales if self.has_hard else ca.SX(0, 1)
+        e = ca.vertcat(e, self.linear_eq)
+        if e.numel() == 0:
+            return ca.Function("posture_guess", [x, p], [x])
+        jac = ca.jacobian(e, x)
+        lo, hi = (ca.DM(v) for v in self.bounds())
+        free = ca.SX.sym("free", n)
+        free_jac = jac @ ca.diag(free)
+        normal = free_jac @ free_jac.T + 1e-12 * ca.SX.eye(e.numel())
+        step = -free * (jac.T @ ca.solve(normal, e))
+        step = step * ca.fmin(1.0, 0.5 / (ca.mmax(ca.fabs(step)) + 1e-12))
+        trial = x + step
+        moved = ca.fmin(ca.fmax(trial, lo), hi)
+        held = ca.logic_or(trial < lo, trial > hi)
+        one = ca.Function("guess_step", [x, free, p], [moved, free * (1 - held)])
+        # The steps as calls of one small function (not expanded): a small graph to
+        # evaluate and to compile.
+        xs, ps = ca.MX.sym("x", n), ca.MX.sym("p", p.numel())
+        out, mask = xs, ca.MX.ones(n)
+        for _ in range(GUESS_STEPS):
+            out, mask = one(out, mask, ps)
+        fn = ca.Function("posture_guess", [xs, ps], [out])
+        if compile:
+            from posture.casadi_model import compile_function
+
+            return compile_function(fn)
+        return fn
 
     def constraints(self, mode: str | None = "ball") -> tuple[Any, np.ndarray, np.ndarray]:
         """Constraint expression and its bounds: [hard-goal part; linear eq; linear ineq].
@@ -398,6 +514,7 @@ class TaskNLP:
         extra: Any = None,
         options: Mapping[str, Any] | None = None,
         compile: bool = False,
+        clearance: bool = True,
     ) -> Any:
         """An IPOPT solver of min objective s.t. constraints, cached under ``name``.
 
@@ -408,26 +525,59 @@ class TaskNLP:
             mode: Hard-goal mode of :meth:`constraints` (its slacks follow x).
             extra: Extra parameters appended after p, (k, 1) SX, or ``None``.
             options: ``nlpsol`` options.
-            compile: Compile the NLP functions to C (cached on disk).
+            compile: Compile the NLP functions to C (cached on disk); ignored with hard
+                obstacles, whose clearance rows are a Python callback.
+            clearance: Append the clearance rows of the hard obstacles (if any) after
+                ``constraints`` (bounds: :meth:`with_clearance`).
 
         Returns:
             The CasADi ``nlpsol`` function; its ``p`` is ``[p; extra]``.
         """
-        key = (name, mode, compile, repr(sorted((options or {}).items())))
+        rows = clearance and self.has_clearance
+        key = (name, mode, compile, rows, repr(sorted((options or {}).items())))
         cached = self._solvers.get(key)
         if cached is not None:
             return cached
         ca = self._ca
         p = self.p if extra is None else ca.vertcat(self.p, extra)
         x = ca.vertcat(self.x, self.slacks(mode))
-        nlp = {"x": x, "p": p, "f": objective, "g": constraints}
         opts = dict(options or {})
-        if compile:
+        if rows:
+            # The SX expressions become one function called in an MX graph, next to the
+            # clearance callback of the capsule end points.
+            base = ca.Function(f"{name}_base", [x, p], [objective, constraints])
+            xs, ps = ca.MX.sym("x", x.numel()), ca.MX.sym("p", p.numel())
+            f, g = base(xs, ps)
+            ends = self._ends_fun(xs[: self.active.size], ps[: self._nparams])
+            g = ca.vertcat(g, self._clearance_fn(ends))
+            solver = ca.nlpsol(name, "ipopt", {"x": xs, "p": ps, "f": f, "g": g}, opts)
+        elif compile:
+            nlp = {"x": x, "p": p, "f": objective, "g": constraints}
             solver = compile_nlpsol(f"posture_{name}", nlp, opts)
         else:
+            nlp = {"x": x, "p": p, "f": objective, "g": constraints}
             solver = ca.nlpsol(name, "ipopt", nlp, opts)
         self._solvers[key] = solver
         return solver
+
+    def with_clearance(self, lbg: np.ndarray, ubg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Constraint bounds with the clearance rows appended: c = d - margin >= 1e-8 m.
+
+        The guard keeps IPOPT's final constraint violation (<= 1e-9 m) on the safe side of
+        the margin.
+        """
+        if not self.has_clearance:
+            return lbg, ubg
+        c = self.clearance.count  # type: ignore[union-attr]
+        return (
+            np.concatenate([lbg, np.full(c, _CLEARANCE_GUARD)]),
+            np.concatenate([ubg, np.full(c, np.inf)]),
+        )
+
+    def bind(self, task: Task) -> None:
+        """Evaluate the clearance rows (if any) with ``task``'s obstacles."""
+        if self.clearance is not None:
+            self.clearance.bind(task.clearance)
 
 
 _FINGERPRINTS: weakref.WeakKeyDictionary[Any, str] = weakref.WeakKeyDictionary()
@@ -472,6 +622,20 @@ class _Run:
     status: str
     success: bool
     state: dict[str, Any] | None = None
+    phase: str = ""
+
+
+#: IPOPT options for speed on these small, dense NLPs (benchmarks/mi2004_strategies.py,
+#: cold starts at neutral): the adaptive barrier update with the LOQO formula instead of
+#: the quality-function search (one linear solve per iteration instead of several), no
+#: residual check of each linear solve, no second-order corrections. Together about 20 %
+#: less time per solve on the reach suite at the same iterations, optima and accuracy.
+_SPEED_OPTIONS = {
+    "ipopt.mu_strategy": "adaptive",
+    "ipopt.mu_oracle": "loqo",
+    "ipopt.fast_step_computation": "yes",
+    "ipopt.max_soc": 0,
+}
 
 
 def _ipopt_options(settings: Mapping[str, Any], hessian: str | None = None) -> dict[str, Any]:
@@ -486,7 +650,7 @@ def _ipopt_options(settings: Mapping[str, Any], hessian: str | None = None) -> d
         "ipopt.acceptable_tol": max(1e-6, float(settings["tolerance"])),
         "ipopt.linear_solver": str(settings["linear_solver"]),
         "ipopt.hessian_approximation": hessian or str(settings["hessian"]),
-        "ipopt.mu_strategy": "adaptive",
+        **_SPEED_OPTIONS,
     }
     for key, value in dict(settings["ipopt_options"]).items():
         opts[f"ipopt.{key}"] = value
@@ -497,15 +661,20 @@ def _hard_reached(ev: Evaluation) -> bool:
     return bool(ev.feasible)
 
 
-def _starts(x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, count: int, seed: int) -> list:
-    """The given start, then seeded blends towards random postures (as the SLSQP solver)."""
-    rng = np.random.default_rng(seed)
-    out = [x0]
-    for k in range(1, count):
-        rand = lo + rng.random(x0.size) * (hi - lo)
-        blend = min(1.0, 0.25 * k)
-        out.append(np.clip((1.0 - blend) * x0 + blend * rand, lo, hi))
-    return out
+def _starts(
+    x0: np.ndarray, lo: np.ndarray, hi: np.ndarray, count: int, seed: int
+) -> Iterator[np.ndarray]:
+    """The given start, then seeded blends towards random postures (as the SLSQP solver).
+
+    A generator: the random starts are drawn only when the first start misses a goal.
+    """
+    yield x0
+    if count > 1:
+        rng = np.random.default_rng(seed)
+        for k in range(1, count):
+            rand = lo + rng.random(x0.size) * (hi - lo)
+            blend = min(1.0, 0.25 * k)
+            yield np.clip((1.0 - blend) * x0 + blend * rand, lo, hi)
 
 
 def _status(ev: Evaluation, run: _Run, max_iterations: int) -> str:
@@ -549,49 +718,87 @@ def _result(
 
 
 class _Strategy:
-    """One strategy's solvers for a TaskNLP and the settings of a call."""
+    """One strategy's solvers for a TaskNLP and the settings of a call.
+
+    Each phase exists with the clearance rows of hard obstacles (the task itself) and,
+    for tasks that have them, without (``clearance=False``, phase name ``<name>_free``):
+    the obstacle-free problem, a starting point for the full one (see
+    :func:`_solve_once`).
+    """
 
     def __init__(self, nlp: TaskNLP, settings: Mapping[str, Any]):
         self.nlp = nlp
         self.settings = settings
-        self.compile = bool(settings["compile"])
+        self.requested_compile = bool(settings["compile"])
+        # The clearance rows of hard obstacles are a Python callback: no C code for them.
+        self.compile = self.requested_compile and not nlp.has_clearance
         self.opts = _ipopt_options(settings)
 
-    def _phase(self, name: str, build: Any) -> _Phase:
+    def _phase(self, name: str, build: Any, clearance: bool = True) -> _Phase:
         """The phase ``name``, built by ``build()`` on first use and cached in the NLP."""
-        key = ("phase", name, self.compile, repr(sorted(self.opts.items())))
+        rows = clearance and self.nlp.has_clearance
+        compile = self.compile if rows else self.requested_compile
+        key = ("phase", name, rows, compile, repr(sorted(self.opts.items())))
         phase = self.nlp._solvers.get(key)
         if phase is None:
             phase = self.nlp._solvers[key] = build()
         return phase
 
-    def _build(self, name: str, f: Any, mode: str | None, extra: Any = None) -> _Phase:
-        mode = mode if self.nlp.has_hard else None
-        g, lbg, ubg = self.nlp.constraints(mode)
-        solver = self.nlp.solver(
-            name, f, g, mode=mode, extra=extra, options=self.opts, compile=self.compile
+    def _build(
+        self, name: str, f: Any, mode: str | None, extra: Any = None, clearance: bool = True
+    ) -> _Phase:
+        nlp = self.nlp
+        rows = clearance and nlp.has_clearance
+        mode = mode if nlp.has_hard else None
+        g, lbg, ubg = nlp.constraints(mode)
+        if rows:
+            lbg, ubg = nlp.with_clearance(lbg, ubg)
+        label = name if rows or not nlp.has_clearance else f"{name}_free"
+        compile = self.compile if rows else self.requested_compile
+        solver = nlp.solver(
+            label,
+            f,
+            g,
+            mode=mode,
+            extra=extra,
+            options=self.opts,
+            compile=compile,
+            clearance=rows,
         )
 
         def warm() -> Any:
             opts = {**self.opts, **_WARM_START_OPTIONS}
-            return self.nlp.solver(
-                f"{name}_warm", f, g, mode=mode, extra=extra, options=opts, compile=self.compile
+            return nlp.solver(
+                f"{label}_warm",
+                f,
+                g,
+                mode=mode,
+                extra=extra,
+                options=opts,
+                compile=compile,
+                clearance=rows,
             )
 
-        lbx, ubx = self.nlp.bounds(mode)
-        return _Phase(name, solver, mode, lbx, ubx, lbg, ubg, warm)
+        lbx, ubx = nlp.bounds(mode)
+        return _Phase(label, solver, mode, lbx, ubx, lbg, ubg, warm)
 
-    def constrained(self) -> _Phase:
+    def constrained(self, clearance: bool = True) -> _Phase:
         """DIS-CONS: the objective subject to the (lifted) hard goals."""
         return self._phase(
-            "constrained", lambda: self._build("constrained", self.nlp.objective, "ball")
+            "constrained",
+            lambda: self._build("constrained", self.nlp.objective, "ball", clearance=clearance),
+            clearance,
         )
 
-    def distance(self) -> _Phase:
+    def distance(self, clearance: bool = True) -> _Phase:
         """Phase 1 of CONS-DOT: the squared hard-goal distance alone."""
-        return self._phase("distance", lambda: self._build("distance", self.nlp.distance, None))
+        return self._phase(
+            "distance",
+            lambda: self._build("distance", self.nlp.distance, None, clearance=clearance),
+            clearance,
+        )
 
-    def weighted(self) -> _Phase:
+    def weighted(self, clearance: bool = True) -> _Phase:
         """MOO: objective + mu * ||t||^2 with t = r_h(x), mu a parameter after p.
 
         The same function as objective + mu * distance; writing the residuals as
@@ -604,11 +811,11 @@ class _Strategy:
         def build() -> _Phase:
             mu = nlp._ca.SX.sym("distance_weight")
             if not nlp.has_hard:
-                return self._build("weighted", nlp.objective, None, mu)
+                return self._build("weighted", nlp.objective, None, mu, clearance=clearance)
             f = nlp.objective + mu * nlp._ca.dot(nlp.t, nlp.t)
-            return self._build("weighted", f, "reach", mu)
+            return self._build("weighted", f, "reach", mu, clearance=clearance)
 
-        return self._phase("weighted", build)
+        return self._phase("weighted", build, clearance)
 
     def nested(self, bounded: bool = False) -> _Nested:
         """DOT-DOT: the inner projection and the outer IPOPT, cached per TaskNLP."""
@@ -673,16 +880,19 @@ class _Phase:
 def _run(
     phase: _Phase, solver: Any, x0: np.ndarray, p: np.ndarray, nlp: TaskNLP, args: dict
 ) -> _Run:
-    out = solver(x0=x0, p=p, lbx=phase.lbx, ubx=phase.ubx, lbg=phase.lbg, ubg=phase.ubg, **args)
+    # Positional inputs of nlpsol: x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0; the
+    # outputs: x, f, g, lam_x, lam_g, lam_p (cheaper than keyword dictionaries).
+    lam_x0, lam_g0 = args.get("lam_x0", []), args.get("lam_g0", [])
+    out = solver.call([x0, p, phase.lbx, phase.ubx, phase.lbg, phase.ubg, lam_x0, lam_g0])
     stats = solver.stats()
     n = nlp.active.size
-    x_all = np.array(out["x"], dtype=float).reshape(-1)
+    x_all = out[0].full().reshape(-1)
     lo, hi = nlp.bounds()
     state = {
         "phase": phase.name,
         "x": x_all,
-        "lam_x": np.array(out["lam_x"], dtype=float).reshape(-1),
-        "lam_g": np.array(out["lam_g"], dtype=float).reshape(-1),
+        "lam_x": out[3].full().reshape(-1),
+        "lam_g": out[4].full().reshape(-1),
     }
     return _Run(
         x=np.clip(x_all[:n], lo, hi),
@@ -690,6 +900,7 @@ def _run(
         status=str(stats.get("return_status", "unknown")),
         success=bool(stats.get("success", False)),
         state=state,
+        phase=phase.name,
     )
 
 
@@ -749,7 +960,8 @@ class _Nested:
             g,
             extra=z,
             options=strategy.opts,
-            compile=strategy.compile,
+            compile=strategy.requested_compile,
+            clearance=False,
         )
         penalty = 1e3 * ca.sumsqr(ca.fmax(nlp.hard, 0.0))
         f = nlp.objective + penalty
@@ -783,12 +995,19 @@ class _Nested:
             # The smooth variant converges in tens of outer iterations or not at all; the
             # bounded variant takes over when it does not.
             outer_opts["ipopt.max_iter"] = min(100, int(strategy.settings["max_iterations"]))
+        rows = []
+        if not bounded:
+            rows.append(self._posture(zo))
+        po = ca.MX.sym("p", nlp.p.numel())
+        if nlp.has_clearance:
+            # Hard obstacles: their clearance rows at the reaching posture y*(z).
+            rows.append(nlp._clearance_fn(nlp._ends_fun(self._posture(zo), po)))
+        self.n_clearance = nlp.clearance.count if nlp.clearance is not None else 0
+        problem = {"x": zo, "p": po, "f": self._objective(zo)}
+        if rows:
+            problem["g"] = ca.vertcat(*rows)
         self.outer = ca.nlpsol(
-            "nested_outer_bounded" if bounded else "nested_outer",
-            "ipopt",
-            {"x": zo, "f": self._objective(zo)}
-            | ({} if self.bounded else {"g": self._posture(zo)}),
-            outer_opts,
+            "nested_outer_bounded" if bounded else "nested_outer", "ipopt", problem, outer_opts
         )
 
     def reset(self, p: np.ndarray) -> None:
@@ -963,6 +1182,10 @@ def _validate(options: Mapping[str, Any]) -> dict[str, Any]:
         value = settings[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
             raise InvalidInput(f"{key}: expected a number > 0, got {value!r}")
+    if not isinstance(settings["initial_guess"], (bool, np.bool_)):
+        raise InvalidInput(
+            f"initial_guess: expected true or false, got {settings['initial_guess']!r}"
+        )
     if not isinstance(settings["ipopt_options"], Mapping):
         raise InvalidInput(
             "ipopt_options: expected a table of IPOPT options (name -> value), got "
@@ -988,7 +1211,8 @@ def solve_ipopt(
     """Solve a task with IPOPT on CasADi, with one of Mi et al.'s four strategies.
 
     Args:
-        task: The task (every goal and cost kind of posture has a CasADi form).
+        task: The task (every goal and cost kind of posture has a CasADi form; hard
+            obstacles become clearance constraints, soft obstacles are not supported).
         q0: Start posture within limits, (nq,) [rad or m]; joints outside the task's
             active set keep these values. IPOPT is warm-started from it.
         strategy: ``"constrained"`` (DIS-CONS), ``"weighted"`` (MOO),
@@ -999,8 +1223,11 @@ def solve_ipopt(
             not reached from q0), ``seed`` (0), ``tolerance`` (1e-9, IPOPT's ``tol``),
             ``distance_weight`` (1e7 [1/m^2], ``weighted`` only), ``hessian``
             (``"exact"`` or ``"limited-memory"``), ``compile`` (false, true or
-            ``"auto"``: compile the NLP to C with the system compiler), ``linear_solver``
-            (``"mumps"``), ``print_level`` (0..12, IPOPT's output), ``ipopt_options``
+            ``"auto"``: compile the NLP to C with the system compiler; with hard obstacles
+            only the obstacle-free phase), ``linear_solver`` (``"mumps"``),
+            ``initial_guess`` (true: start ``constrained`` and ``weighted`` from
+            :meth:`TaskNLP.guess`, unless ``warm_start`` is given),
+            ``print_level`` (0..12, IPOPT's output), ``ipopt_options``
             (a table of raw IPOPT options, e.g. ``{"mu_strategy": "monotone"}``),
             ``warm_start`` (a previous ``Result`` of this method for a task of the same
             structure, e.g. the neighbouring target of a sweep: its slacks and multipliers
@@ -1010,8 +1237,11 @@ def solve_ipopt(
     Returns:
         The best :class:`~posture.result.Result` over the starts tried; ``method`` is
         ``"ipopt"``, ``info`` holds the strategy, IPOPT's return status of each phase and
-        the start that won. An unreachable hard goal gives ``status = "infeasible"`` and
-        the best compromise, never an exception.
+        the start that won; with hard obstacles also ``clear``, ``clearances`` (smallest
+        distance per obstacle [m]) and ``clearance_multipliers`` (per constraint row,
+        d(objective)/d(margin), 0 for rows that are clear). An unreachable hard goal (or
+        an obstacle that cannot be cleared) gives ``status = "infeasible"`` and the best
+        compromise, never an exception.
 
     Raises:
         InvalidInput: Unknown strategy or option, or a bad option value.
@@ -1024,12 +1254,13 @@ def solve_ipopt(
     if q0.shape != (task.human.nq,):
         raise InvalidInput(f"q0: expected {task.human.nq} values, got shape {q0.shape}")
     nlp = task_nlp(task)
+    nlp.bind(task)
     warm = _warm_state(settings.pop("warm_start"), nlp)
     run_strategy = _Strategy(nlp, settings)
     p = nlp.parameters(task, q0, check=False)
     lbx, ubx = nlp.bounds()
     x_start = np.clip(q0[nlp.active], lbx, ubx)
-    count = int(settings["starts"]) if nlp.has_hard else 1
+    count = int(settings["starts"]) if nlp.has_hard or nlp.has_clearance else 1
     best: tuple | None = None
     total = 0
     phases: list[dict[str, Any]] = []
@@ -1040,11 +1271,10 @@ def solve_ipopt(
         total += iterations
         phases.append({"start": k, "phases": log})
         ev = task.evaluate(nlp.full(run.x, q0))
-        ok = _hard_reached(ev)
-        key = (not ok, ev.objective if ok else ev.hard_violation())
+        key = _rank(task, ev)
         if best is None or key < best[0]:
             best = (key, ev, run, k)
-        if ok:
+        if not key[0]:
             break
     if best is None:  # pragma: no cover - at least one start always runs
         raise SolverError("internal error: no IPOPT start ran")
@@ -1055,12 +1285,33 @@ def solve_ipopt(
         "start": k,
         "ipopt_status": run.status,
         "runs": phases,
-        "compiled": bool(settings["compile"]),
+        "compiled": run_strategy.compile,
         "warm_started": warm is not None,
         # Primal-dual state for warm_start=<this result> (same task structure).
         "ipopt_state": None if run.state is None else {**run.state, "structure": nlp.structure},
     }
+    if nlp.has_clearance:
+        info.update(_clearance_info(task, ev, run))
     return _result(task, ev, total, time.perf_counter() - t0, status, info)
+
+
+def _clearance_info(task: Task, ev: Evaluation, run: _Run) -> dict[str, Any]:
+    """``clear``, ``clearances`` and each clearance row's multiplier, for ``Result.info``.
+
+    The multiplier of a row is d(objective)/d(margin) [objective units / m]: > 0 when the
+    row is active (the link rests on its margin), 0 when it is clear.
+    """
+    constraint = task.clearance
+    out: dict[str, Any] = {"clear": ev.clear, "clearances": dict(ev.clearances)}
+    if run.state is None:  # the nested strategy's outer problem keeps no row multipliers
+        out["clearance_multipliers"] = None
+        return out
+    lam = np.asarray(run.state["lam_g"], dtype=float)[-constraint.count :]
+    # IPOPT's multiplier of a lower bound is <= 0; d(objective)/d(margin) is its negative.
+    out["clearance_multipliers"] = {
+        label: float(-lam[i]) for i, label in enumerate(constraint.labels)
+    }
+    return out
 
 
 def _warm_state(warm_start: Any, nlp: TaskNLP) -> Mapping[str, Any] | None:
@@ -1091,25 +1342,67 @@ def _solve_once(
     task: Task,
     state: Mapping[str, Any] | None = None,
 ) -> tuple[_Run, int, list[dict[str, Any]]]:
-    """One start of a strategy: the final run, total iterations, and a log per phase."""
+    """One start of a strategy: the final run, total iterations, and a log per phase.
+
+    With hard obstacles, ``constrained`` and ``weighted`` first solve the obstacle-free
+    problem (compiled if asked, a few milliseconds). If its posture keeps every margin it
+    is a solution of the full problem (the clearance rows are inactive there, with zero
+    multipliers). Otherwise the full problem is solved from that posture and from x0, and
+    the better feasible result wins: the obstacle-free posture puts the end effector next
+    to the goal (the start the projection method also tries), x0 keeps the links on the
+    side of the obstacles they start on. ``feasibility_first`` minimises the distance
+    without the obstacles, then solves the full ``constrained`` problem from there.
+    """
     nlp = st.nlp
     log: list[dict[str, Any]] = []
+
+    def record(run: _Run) -> _Run:
+        log.append({"phase": run.phase, "status": run.status, "iterations": run.iterations})
+        return run
+
+    # The cheap reaching start of TaskNLP.guess, unless a previous solution warm-starts.
+    guessed = x0
+    if strategy in ("constrained", "weighted") and st.settings["initial_guess"] and not state:
+        guessed = nlp.guess(x0, p, st.requested_compile)
+    if strategy in ("constrained", "weighted") and nlp.has_clearance:
+        extra = float(st.settings["distance_weight"]) if strategy == "weighted" else ()
+        phase = getattr(st, strategy)
+        full = phase()
+        runs: list[_Run] = []
+        if state:
+            # A previous solution (a sweep, a dragged target): continue from it alone.
+            runs.append(record(full.run(nlp, x0, p, extra, state=state)))
+            if not _rank(task, nlp.full(runs[0].x, q0))[0]:
+                return runs[0], runs[0].iterations, log
+        free = record(phase(clearance=False).run(nlp, guessed, p, extra))
+        if _hard_reached(task.evaluate(nlp.full(free.x, q0))):
+            return _with_zero_clearance(free, full.name, nlp), _iterations(log), log
+        runs.append(record(full.run(nlp, free.x, p, extra)))
+        if not state:
+            runs.append(record(full.run(nlp, x0, p, extra)))
+        best = min(runs, key=lambda r: _rank(task, nlp.full(r.x, q0)))
+        return best, _iterations(log), log
     if strategy == "weighted":
         mu = float(st.settings["distance_weight"])
-        run = st.weighted().run(nlp, x0, p, mu, state=state)
-        log.append({"phase": "weighted", "status": run.status, "iterations": run.iterations})
+        run = record(st.weighted().run(nlp, guessed, p, mu, state=state))
         return run, run.iterations, log
     if strategy == "nested" and nlp.has_hard:
         # The smooth variant first (inner problem without joint limits, the limits on
         # y*(z) in the outer problem); if it fails, the inner problem holds the limits
         # itself, robust when the unlimited projection lands far outside them.
         run, total = None, 0
+        if nlp.has_clearance:
+            # From the obstacle-free optimum: the outer problem then starts next to the
+            # goal, as the other strategies' first run.
+            free = record(st.constrained(clearance=False).run(nlp, x0, p))
+            total, x0 = free.iterations, free.x
         for bounded in (False, True):
             nested = st.nested(bounded)
             nested.reset(p)
             lbx, ubx = nlp.bounds()
-            limits = {} if nested.bounded else {"lbg": lbx, "ubg": ubx}
-            out = nested.outer(x0=x0, lbx=lbx, ubx=ubx, **limits)
+            lbg, ubg = (np.zeros(0), np.zeros(0)) if nested.bounded else (lbx, ubx)
+            lbg, ubg = nlp.with_clearance(lbg, ubg)
+            out = nested.outer(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             stats = nested.outer.stats()
             z = np.array(out["x"], dtype=float).reshape(-1)
             y = nested.evaluate(z)[0]
@@ -1119,6 +1412,7 @@ def _solve_once(
                 int(stats.get("iter_count", 0)),
                 str(stats.get("return_status", "unknown")),
                 bool(stats.get("success", False)) and inside,
+                phase="nested_bounded" if bounded else "nested",
             )
             total += run.iterations
             log.append(
@@ -1137,13 +1431,49 @@ def _solve_once(
     x = x0
     if strategy == "feasibility_first" and nlp.has_hard:
         if np.any(task.hard_constraints(nlp.full(x, q0))[0] > 0.0):
-            first = st.distance().run(nlp, x, p)
+            # The distance alone, without the obstacles (as the projection method's
+            # feasibility phase); the constrained phase then holds every constraint.
+            first = record(st.distance(clearance=False).run(nlp, x, p))
             total += first.iterations
-            log.append(
-                {"phase": "distance", "status": first.status, "iterations": first.iterations}
-            )
             x = first.x
-    run = st.constrained().run(nlp, x, p, state=state)
+    if strategy == "constrained":
+        x = guessed
+    run = record(st.constrained().run(nlp, x, p, state=state))
     total += run.iterations
-    log.append({"phase": "constrained", "status": run.status, "iterations": run.iterations})
     return run, total, log
+
+
+def _iterations(log: Sequence[Mapping[str, Any]]) -> int:
+    """IPOPT iterations of every phase of a log."""
+    return sum(int(entry["iterations"]) for entry in log)
+
+
+def _rank(task: Task, q: np.ndarray | Evaluation) -> tuple[bool, float]:
+    """Sort key of results: feasible first, then the objective, else the violation."""
+    ev = q if isinstance(q, Evaluation) else task.evaluate(q)
+    ok = _hard_reached(ev)
+    return (not ok, ev.objective if ok else _violation(task, ev))
+
+
+def _violation(task: Task, ev: Evaluation) -> float:
+    """Largest hard-goal or clearance violation relative to its tolerance (<= 1 holds)."""
+    worst = ev.hard_violation()
+    if task.clearance is not None and not ev.clear:
+        for obstacle in task.clearance.obstacles:
+            gap = obstacle.margin - ev.clearances.get(obstacle.name, np.inf)
+            worst = max(worst, 1.0 + gap / obstacle.tolerance)
+    return worst
+
+
+def _with_zero_clearance(run: _Run, name: str, nlp: TaskNLP) -> _Run:
+    """A run of an obstacle-free phase as a run of the full phase ``name``.
+
+    Its clearance rows are inactive, so their multipliers are zero; the state then
+    warm-starts the full phase of a later solve.
+    """
+    state = None
+    if run.state is not None:
+        c = nlp.clearance.count  # type: ignore[union-attr]
+        lam_g = np.concatenate([run.state["lam_g"], np.zeros(c)])
+        state = {**run.state, "phase": name, "lam_g": lam_g}
+    return dataclasses.replace(run, state=state, phase=name)

@@ -143,13 +143,15 @@ class _Scalarised:
         ub = np.full(k, np.inf) if bounds is None else np.asarray(bounds, dtype=float)
         start = self.nlp.start(x0, p, self.mode)
         extra = np.concatenate([weights, utopia, scale])
+        # Hard obstacles: their clearance rows follow (TaskNLP.solver appends them).
+        lbg, ubg = self.nlp.with_clearance(self.lbg, np.concatenate([self._ubg_base, ub]))
         out = self.solver(
             x0=start,
             p=np.concatenate([p, extra]),
             lbx=self.lbx,
             ubx=self.ubx,
-            lbg=self.lbg,
-            ubg=np.concatenate([self._ubg_base, ub]),
+            lbg=lbg,
+            ubg=ubg,
         )
         stats = self.solver.stats()
         xs = np.array(out["x"], dtype=float).reshape(-1)
@@ -172,6 +174,7 @@ def _setup(
     names = tuple(names) if names is not None else objective_names(task)
     problem = _Scalarised(task, names, settings)
     nlp = problem.nlp
+    nlp.bind(task)  # hard obstacles of this task (a shared NLP may have served another)
     start = task.initial.copy()
     if q0 is not None:
         given = task.human.posture(q0, "q0")
