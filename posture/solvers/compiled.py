@@ -190,6 +190,33 @@ class CompiledTask:
             quad = (np.zeros((0, n)), np.zeros((0, n)), np.zeros((0, n)))
         return model, (target, weight, hard, radius, exact), quad, tolerance, work
 
+    def predict(self, x0: np.ndarray) -> np.ndarray | None:
+        """The SQP predictor's posture on the hard goals' targets (native only), or None.
+
+        A posture near the constrained minimum that meets every hard goal to within 10
+        tolerances (:func:`posture.solvers.native._predict`); None without hard goals,
+        without the native kernels, or if the predictor did not converge.
+        """
+        problem = self.native_problem() if self.hard else None
+        if problem is None:
+            return None
+        model, goals, quad, _, work = problem
+        counter = np.zeros(1, dtype=np.int64)
+        x, ok, _ = native._predict(
+            np.clip(np.asarray(x0, dtype=float), self.lower, self.upper),
+            self.lower,
+            self.upper,
+            model,
+            goals,
+            quad,
+            work,
+            60,
+            10.0 * min(self.tolerance),
+            5e-2,
+            counter,
+        )
+        return x if ok else None
+
     def _frame(self, fid: int) -> tuple[np.ndarray, np.ndarray]:
         pos = pin.updateFramePlacement(self.model, self.data, fid).translation
         jac = pin.getFrameJacobian(self.model, self.data, fid, _LWA)[:, self.idx]

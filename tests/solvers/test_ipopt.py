@@ -542,8 +542,9 @@ def test_nlp_is_built_once_per_structure_and_warm_starts(full_body, targets) -> 
     assert task_nlp(first) is task_nlp(second)
     again = _reach(load_human("full_body"), targets[0])  # same model content, new object
     assert task_nlp(again) is task_nlp(first)
-    cold = solve_ipopt(first, first.initial)
-    warm = solve_ipopt(first, cold.q)
+    # Without the reaching start, which makes cold starts nearly as short as warm ones.
+    cold = solve_ipopt(first, first.initial, initial_guess=False)
+    warm = solve_ipopt(first, cold.q, initial_guess=False)
     assert warm.iterations < cold.iterations
     assert warm.objective == pytest.approx(cold.objective, rel=1e-6)
 
@@ -675,3 +676,23 @@ def test_distance_as_an_objective_trades_reach_for_cost(load_task: Task) -> None
     far = mo.weighted_sum(load_task, {"discomfort": 1.0, "distance": 1e-3}, normalisation=None)
     assert near.info["objectives"]["distance"] < far.info["objectives"]["distance"]
     assert near.info["objectives"]["discomfort"] > far.info["objectives"]["discomfort"]
+
+
+def test_predicted_start_for_fused_tasks(full_body, targets) -> None:
+    """Position goals with quadratic costs start from the compiled SQP predictor."""
+    from posture.solvers.ipopt import _predicted_start
+
+    task = _reach(full_body, targets[0])
+    x0 = task.initial[task.active]
+    start = _predicted_start(task, task.initial, x0)
+    assert start is not None and start.shape == x0.shape
+    q = task.initial.copy()
+    q[task.active] = start
+    assert np.linalg.norm(full_body.frame_position(q, "right_grip") - targets[0]) <= 1e-3
+    plain = solve_ipopt(task, task.initial, initial_guess=False)
+    predicted = solve_ipopt(task, task.initial)
+    assert predicted.reached and predicted.iterations < plain.iterations
+    assert predicted.objective == pytest.approx(plain.objective, rel=1e-6)
+    # A task outside the fused form has no predicted start.
+    torque = task.replace(costs=(DiscomfortCost(), TorqueCost(weight=0.0)))
+    assert _predicted_start(torque, torque.initial, x0) is None
