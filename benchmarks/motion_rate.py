@@ -9,10 +9,15 @@ settings):
   capsules), and around balls that cross it at 0.15 and 0.3 m/s (= V_max), with the default
   ``obstacle_speed = "limited"`` and with ``"free"`` (eq. 30 as written: the obstacles may
   push the hand past V_max);
-- a UR5 from example-robot-data (the paper used a PUMA 560), a straight 0.5 m reach.
+- a UR5 from example-robot-data (the paper used a PUMA 560), a straight 0.5 m reach;
+- the catalogue's obstacle tasks as ``posture motion TASK`` runs them (the whole chain of
+  13 joints, each task's ``[motion]`` table: intermediate goals, goal fade, barrier
+  damping), and the same tasks with the default settings (the paper's field alone, which
+  ends each in a reported local minimum).
 
 Reported per scenario: the outcome, the highest end-effector speed over V_max, the smallest
-clearance of a protected link to an obstacle, the simulated time, the median wall time over
+clearance of a protected link to an obstacle, the highest joint speed, the simulated time
+(the time to reach the goal, or to the end of the run), the median wall time over
 ``--repeat`` runs, the real-time factor (simulated time / wall time; above 1 is faster than
 real time) and servo steps per second. With ``--write`` the table is appended to
 ``benchmarks/RESULTS.md`` with the machine and date.
@@ -34,7 +39,13 @@ from pathlib import Path
 import numpy as np
 
 from posture.humans import example_robot_data_file, load_human
-from posture.motion import MotionSettings, Trajectory, simulate_reach
+from posture.motion import (
+    MotionSettings,
+    Trajectory,
+    load_motion_task,
+    simulate_reach,
+    simulate_task,
+)
 from posture.obstacles import LinearMotionPose, Obstacle, Sphere
 
 FREE = MotionSettings(obstacle_speed="free")
@@ -71,7 +82,7 @@ def scenarios() -> dict[str, Callable[[], Trajectory]]:
     robot = load_human(example_robot_data_file("ur_description/urdf/ur5_joint_limited_robot.urdf"))
     q_robot = robot.posture([0.0, -1.2, 1.6, -1.97, -1.57, 0.0])
     robot_goal = robot.frame_position(q_robot, "tool0") + np.array([0.0, 0.5, -0.05])
-    return {
+    runs = {
         "full_body, hanging arm, 7 arm joints": lambda: simulate_reach(
             human, "right_grip", GOAL, joints=ARM
         ),
@@ -95,6 +106,25 @@ def scenarios() -> dict[str, Callable[[], Trajectory]]:
         ),
         "UR5, straight 0.5 m reach": lambda: simulate_reach(robot, "tool0", robot_goal, q0=q_robot),
     }
+    for name in CATALOGUE:
+        task, settings = load_motion_task(name)
+        runs[f"{name} ([motion] table)"] = _task_run(task, settings)
+        runs[f"{name} (default settings)"] = _task_run(task, MotionSettings())
+    return runs
+
+
+#: Catalogue tasks with obstacles that ``posture motion`` runs.
+CATALOGUE = ("reach_past_shelf_edge", "reach_into_box", "reach_under_table")
+
+
+def _task_run(task: object, settings: MotionSettings) -> Callable[[], Trajectory]:
+    return lambda: simulate_task(task, settings=settings)
+
+
+def joint_speed(motion: Trajectory) -> float:
+    """Highest speed of a moving joint over the motion [rad/s]."""
+    idx = [motion.joint_names.index(j) for j in motion.active_joints]
+    return float(np.abs(motion.velocity[:, idx]).max())
 
 
 def main() -> None:
@@ -117,8 +147,8 @@ def main() -> None:
         shown = "-" if clearance is None else f"{clearance * 1e3:.1f}"
         rows.append(
             f"| {name} | {motion.status} | {motion.max_speed / v_max:.4f} | {shown} | "
-            f"{motion.duration:.2f} | {wall:.3f} | {motion.duration / wall:.1f} | "
-            f"{steps / wall:.0f} |"
+            f"{joint_speed(motion):.1f} | {motion.duration:.2f} | {wall:.3f} | "
+            f"{motion.duration / wall:.1f} | {steps / wall:.0f} |"
         )
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     text = "\n".join(
@@ -129,9 +159,9 @@ def main() -> None:
             f"{os.cpu_count()} cores, load {load:.1f}; servo {rate:g} Hz, median of "
             f"{args.repeat} runs.",
             "",
-            "| scenario | outcome | max speed / V_max | min clearance [mm] | simulated [s] | "
-            "wall [s] | real-time factor | steps/s |",
-            "|---|---|---|---|---|---|---|---|",
+            "| scenario | outcome | max speed / V_max | min clearance [mm] | "
+            "max joint speed [rad/s] | simulated [s] | wall [s] | real-time factor | steps/s |",
+            "|---|---|---|---|---|---|---|---|---|",
             *rows,
             "",
         ]

@@ -32,7 +32,9 @@ Gamma_joint-limit:
   integration step (:func:`stable_rho_min`). With ``avoidance = "null_space"`` the forces
   act through the end effector's null space only. With ``obstacle_speed = "limited"`` (the
   default) the part of them that moves the end effector goes through the velocity servo
-  (below); ``"free"`` adds them all to eq. 30 as the paper does.
+  (below); ``"free"`` adds them all to eq. 30 as the paper does. With ``barrier_damping``
+  a PSP closing in on an obstacle is also damped, at that ratio of the critical damping of
+  the barrier's local stiffness (and so is a joint closing in on a limit).
 - Gamma_joint-limit (eqs. 27-29): joint forces gamma_i of
   :class:`posture.costs.JointLimitBarrier`, each on its own joint (Gamma_i = m_i gamma_i,
   m_i = 1 / (A^-1)_ii the joint's effective inertia, so that gamma is the acceleration the
@@ -63,6 +65,13 @@ xdot+ = (1 - k_v dt) xdot + k_v dt v, a convex combination (k_v dt <= 1) of the 
 and a desired velocity v of norm <= V_max (v = nu xdot_d outside the regions of influence,
 and inside them too with ``obstacle_speed = "limited"``, below), and the speed cannot
 exceed V_max (up to the prediction of q+, and to the damping of Lambda near a singularity).
+Where the accelerations change fast from one step to the next (a stiff FIRAS force, a
+joint-limit barrier stopping a light segment, a violent self-motion), q+ predicted with the
+last step's acceleration misses, and so does the decoupling: the null-space avoidance under
+the table of ``reach_under_table`` (joints at 5-10 rad/s) took the hand to 1.034 V_max. The
+step is then recomputed at the q+ of its own accelerations (a fixed point, since q+ moves by
+dt^2 times the change of the accelerations) until the hand's velocity at q+ can miss by no
+more than 3e-5 m/s; the free reaches take 1.2 evaluations of the torques per step.
 
 Inside the regions of influence eq. 30 adds Gamma_obstacles to the speed-limited
 Gamma_motion, and the paper's hand keeps V_max "except ... when it is inside the repulsive
@@ -87,12 +96,33 @@ repulsion cannot move the hand: the run then stops at the first contact of a pro
 with status ``"collision"`` and a message that says so (with ``"free"`` the FIRAS forces may
 throw the hand clear, faster than V_max; the same status reports a contact in either mode).
 
+Local minima (section 8). The field has them wherever the repulsion on the hand and its
+links balances the goal's attraction: in front of a wall between the hand and the goal
+(the near wall of ``reach_into_box``, the shelf board above the hanging hand in
+``reach_past_shelf_edge``), and short of a goal that lies inside a region of influence of
+a protected link (the hand 6 cm under the table top of ``reach_under_table``, 2 cm beyond
+its margin, with rho_0 = 10 cm). The run reports them as ``"local_minimum"``, with the
+obstacle and link that hold the hand (or the joints at their limits) in the message, when
+over ``stall_time`` the hand either stands still (slower than ``settle_speed``, less than
+``stall_progress`` closer) or came closer by less than ``stall_ratio`` of what the free
+servo would have covered: a hand that creeps along an obstacle, or is held while the
+self-motion wanders, stalls too. The paper leaves the way around them to a higher-level
+planner ("linking the absolute minima"); this module does not plan. The planner's output
+can be given as intermediate goals (``via``): the servo of eqs. 13-15 drives the end
+effector to each in turn and turns to the next within ``via_tolerance`` of it. A goal
+inside a region of influence is made the field's minimum by ``goal_fade``: the obstacles'
+push on the end effector fades near the goal by the factor (|x_d - x| / goal_fade)^2 of
+Ge and Cui's (2000) repulsive potential, clipped to 1 beyond goal_fade (their extra pull
+toward the goal is left out), while the push's null-space share, which moves the links and
+not the hand, acts in full. The catalogue tasks' ``[motion]`` tables give both where their
+goals need them.
+
 Joints outside the moving set are locked (their rows of the dynamics are dropped). The
 equations are integrated with semi-implicit Euler at a fixed servo rate (225 Hz, the paper's),
 obstacles may move (their poses are evaluated at the simulation time), and the run stops when
-the goal is reached, when the arm stalls short of it (a local minimum of the potential field,
-section 8, reported rather than looped on), when a protected link touches an obstacle, at
-the time limit, or on Ctrl-C (what was computed is kept).
+the goal is reached, when the arm stalls short of its target (a local minimum, reported
+rather than looped on), when a protected link touches an obstacle, at the time limit, or on
+Ctrl-C (what was computed is kept).
 """
 
 from __future__ import annotations
@@ -123,6 +153,11 @@ STATUSES = ("reached", "local_minimum", "collision", "timeout", "diverged", "int
 AVOIDANCE = ("direct", "null_space")
 JOINT_LIMITS = ("null_space", "direct")
 OBSTACLE_SPEEDS = ("limited", "free")
+#: Largest number of evaluations of one servo step's torques (:meth:`_Simulation._servo`).
+_PREDICTIONS = 4
+#: Error of the end effector's velocity at the end of a step [m/s] that a missed
+#: prediction of the step's end posture may cause before the step is recomputed.
+_PREDICTION_TOLERANCE = 3e-5
 #: Damping of the null-space joint-limit task: a barrier joint the self-motion moves less
 #: than this (per unit of its own acceleration) is left to the direct torque of eq. 30.
 _NULL_DAMPING = 0.1
@@ -156,14 +191,29 @@ class MotionSettings:
         goal_tolerance: Goal reached when the end effector is this close [m] ...
         settle_speed: ... and slower than this [m/s]; also the speed under which the arm
             counts as stalled.
-        stall_time: Window [s] over which a stalled arm must have made progress.
-        stall_progress: Progress toward the goal [m] below which a stalled arm is in a
-            local minimum.
+        stall_time: Window [s] over which the arm must have made progress.
+        stall_progress: Progress toward the goal [m] below which a stalled arm (slower
+            than ``settle_speed``) is in a local minimum.
+        stall_ratio: The arm is also in a local minimum, however fast it moves, when over
+            ``stall_time`` it came closer to its target by less than this fraction of
+            what the free servo would have covered (the integral of
+            min(V_max, k_p / k_v |x_d - x|)): a hand that creeps along an obstacle, or
+            whose self-motion wanders while the hand is held (section 8).
+        via: Intermediate goals of the end effector, ((x, y, z), ...) [m], reached in
+            order before the goal: the links between minima of the potential field that
+            a higher-level planner supplies (section 8); the servo of eqs. 13-15 drives
+            the end effector to each in turn, in a straight line at no more than V_max.
+        via_tolerance: The servo turns to the next target when the end effector is this
+            close to an intermediate goal [m] (it does not stop there).
         avoidance: ``"direct"`` (eq. 30: obstacle torques added as they are; the end
             effector deviates inside the regions of influence) or ``"null_space"`` (the
             FIRAS forces act through the end effector's null space only: the hand keeps
             its straight line and the rest of a redundant arm makes way; a link that
-            cannot make way without moving the hand is then not protected).
+            cannot make way without moving the hand is then not protected). On the
+            catalogue's obstacle tasks the self-motion that makes way is violent (the light
+            wrist and forearm at 5-10 rad/s, 2 rad/s in the free reach); into the box, with
+            undamped barriers, it drove joints past their limits. Those tasks use
+            ``"direct"`` with ``goal_fade``.
         joint_limits: ``"null_space"`` (the joint-limit forces of eqs. 27-29 act through
             the self-motion as far as it reaches them, the rest directly: the end effector
             keeps its line and speed unless the reach itself drives a joint into its
@@ -181,6 +231,21 @@ class MotionSettings:
         max_condition: Largest eigenvalue ratio of J A^-1 J^T inverted exactly for Lambda;
             beyond it Lambda is damped (:func:`kinetic_energy_matrix`), so that a reach
             toward the workspace boundary stalls instead of diverging.
+        barrier_damping: Damping ratio zeta of the barriers (0: the paper's undamped
+            potentials). A PSP closing in on an obstacle inside its region of influence,
+            and a joint closing in on a limit inside its barrier, get the extra
+            acceleration -2 zeta sqrt(U''(rho)) drho/dt (the critical damping, zeta = 1, of
+            the barrier's local stiffness): the light distal segments, which the FIRAS and
+            joint-limit forces accelerate as unit masses, otherwise ring between barriers
+            at several rad/s, the end effector held still.
+        goal_fade: Distance from the goal [m] within which the obstacles' push on the end
+            effector fades as (|x_d - x| / goal_fade)^2 (Ge and Cui 2000); 0 keeps the
+            paper's field. A goal within a region of influence of a protected link is
+            otherwise not the field's minimum, and the hand stops short of it (a local
+            minimum where the goal's attraction, k_p |x_d - x| near it, meets the
+            repulsion). The push's null-space share, which moves the links without
+            moving the hand, still acts in full: the links keep clear as far as the
+            self-motion can keep them; what it cannot shows as a ``"collision"``.
         record_every: Record one servo step in this many.
     """
 
@@ -201,10 +266,15 @@ class MotionSettings:
     settle_speed: float = 5e-3
     stall_time: float = 0.5
     stall_progress: float = 1e-3
+    stall_ratio: float = 0.05
+    via: tuple[tuple[float, float, float], ...] = ()
+    via_tolerance: float = 0.03
     avoidance: str = "direct"
     joint_limits: str = "null_space"
     obstacle_speed: str = "limited"
     max_condition: float = 200.0
+    barrier_damping: float = 0.0
+    goal_fade: float = 0.0
     record_every: int = 1
 
     def __post_init__(self) -> None:
@@ -221,10 +291,11 @@ class MotionSettings:
             "goal_tolerance",
             "settle_speed",
             "stall_time",
+            "via_tolerance",
         )
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("avoidance", "joint_limits", "obstacle_speed", "record_every"):
+            if f.name in ("avoidance", "joint_limits", "obstacle_speed", "record_every", "via"):
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise InvalidInput(f"{f.name}: expected a number, got {value!r}")
@@ -248,6 +319,9 @@ class MotionSettings:
                 f"obstacle_speed: {self.obstacle_speed!r} is not one of "
                 f"{', '.join(OBSTACLE_SPEEDS)}"
             )
+        object.__setattr__(self, "via", _points(self.via, "via"))
+        if self.stall_ratio >= 1.0:
+            raise InvalidInput(f"stall_ratio: must be < 1, got {self.stall_ratio:g}")
         if self.max_condition < 1.0:
             raise InvalidInput(f"max_condition: must be >= 1, got {self.max_condition:g}")
         if not isinstance(self.record_every, int) or self.record_every < 1:
@@ -267,6 +341,17 @@ class MotionSettings:
     def dt(self) -> float:
         """Integration step 1 / rate [s]."""
         return 1.0 / self.rate
+
+
+def _points(value: Any, name: str) -> tuple[tuple[float, float, float], ...]:
+    """Validate a sequence of 3-D points (a task file's list of [x, y, z])."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise InvalidInput(f"{name}: expected a list of [x, y, z] points, got {value!r}")
+    points = []
+    for i, point in enumerate(value):
+        vector = as_vector(point, 3, f"{name}: point {i}")
+        points.append((float(vector[0]), float(vector[1]), float(vector[2])))
+    return tuple(points)
 
 
 @dataclass(frozen=True, eq=False)
@@ -348,16 +433,24 @@ class Trajectory:
         return bool(np.all(self.q >= lower - tol) and np.all(self.q <= upper + tol))
 
     def path_deviation(self) -> float:
-        """Largest distance of the end effector from the straight line start -> goal [m]."""
-        start = self.end_effector[0]
-        axis = self.goal - start
-        length = float(np.linalg.norm(axis))
-        rel = self.end_effector - start
-        if length < 1e-12:
-            return float(np.linalg.norm(rel, axis=1).max())
-        u = axis / length
-        along = np.clip(rel @ u, 0.0, length)
-        return float(np.linalg.norm(rel - along[:, None] * u, axis=1).max())
+        """Largest distance of the end effector from the straight line start -> goal [m].
+
+        With intermediate goals (``settings.via``), from the polyline start -> via -> goal.
+        """
+        corners = [self.end_effector[0], *map(np.asarray, self.settings.via), self.goal]
+        nearest = np.full(len(self.end_effector), np.inf)
+        for start, end in zip(corners[:-1], corners[1:], strict=True):
+            axis = end - start
+            length = float(np.linalg.norm(axis))
+            rel = self.end_effector - start
+            if length < 1e-12:
+                gap = np.linalg.norm(rel, axis=1)
+            else:
+                u = axis / length
+                along = np.clip(rel @ u, 0.0, length)
+                gap = np.linalg.norm(rel - along[:, None] * u, axis=1)
+            nearest = np.minimum(nearest, gap)
+        return float(nearest.max())
 
     def check(self, speed_tolerance: float = 0.02) -> list[str]:
         """Problems of the motion, as sentences (empty when it is sound).
@@ -532,19 +625,25 @@ def simulate_task(
 ) -> Trajectory:
     """The reach motion of a task's first position (or pose) goal from its initial posture.
 
-    The task's active joints move; its obstacles (``task.obstacles`` when the task has
-    them) apply unless ``obstacles`` is given.
+    The task's active joints move; its obstacles and links (``task.obstacles``,
+    ``task.links`` when the task has them) apply unless ``obstacles`` or ``links`` is given.
 
     Raises:
         InvalidInput: If the task has no position or pose goal.
     """
     goal = next((g for g in task.goals if g.kind in ("position", "pose")), None)
     if goal is None:
+        kinds = sorted({g.kind for g in task.goals})
+        has = f"; the task has {', '.join(kinds)} goals only" if kinds else ""
         raise InvalidInput(
-            "goals: the reach motion needs a position or pose goal (its frame moves to its target)"
+            "goals: the reach motion needs a position or pose goal (its frame moves to its "
+            f"target){has}, which the operational-space servo does not drive (a look-at "
+            "goal is solved as a posture, with `posture solve`)"
         )
     if obstacles is None:
         obstacles = tuple(getattr(task, "obstacles", ()) or ())
+    if links is None:
+        links = getattr(task, "links", None)
     active = tuple(task.human.joint_names[i] for i in task.active)
     return simulate_reach(
         task.human,
@@ -556,6 +655,51 @@ def simulate_task(
         links=links,
         settings=settings,
     )
+
+
+def load_motion_task(path: str | Path) -> tuple[Any, MotionSettings]:
+    """A task file (or a catalogue task by name) and the settings of its ``[motion]`` table.
+
+    Raises:
+        TaskFileError: If the file or its ``[motion]`` table is invalid.
+    """
+    import tomllib
+
+    from posture.task import Task, resolve_task_path
+
+    file = resolve_task_path(path)
+    task = Task.from_toml(file)
+    with open(file, "rb") as stream:  # Task.from_toml has checked that it parses
+        table = tomllib.load(stream).get("motion")
+    return task, motion_settings_from_spec(table, source=str(file))
+
+
+def simulate_task_file(
+    path: str | Path, settings: MotionSettings | None = None
+) -> tuple[Any, Trajectory]:
+    """Load a task file (or a catalogue task by name) and simulate its reach motion.
+
+    Args:
+        path: Task file, or the name of a catalogue task.
+        settings: Gains and limits; default: the file's ``[motion]`` table.
+
+    Returns:
+        The :class:`~posture.task.Task` and its :class:`Trajectory`.
+
+    Raises:
+        TaskFileError: If the file or its ``[motion]`` table is invalid.
+        InvalidInput: If the task has no position or pose goal.
+    """
+    task, own = load_motion_task(path)
+    return task, simulate_task(task, settings=settings or own)
+
+
+def _firas_stiffness(rho: float, rho_0: float, eta: float, rho_min: float) -> float:
+    """U'' of eq. 17 at rho (its constant below ``rho_min``, 0 beyond rho_0)."""
+    if rho >= rho_0:
+        return 0.0
+    rho = max(rho, rho_min)
+    return eta * (1.0 / rho**4 + 2.0 * (1.0 / rho - 1.0 / rho_0) / rho**3)
 
 
 def stable_rho_min(eta: float, rho_0: float, dt: float) -> float:
@@ -657,6 +801,10 @@ class _Simulation:
         self.frame_id = human.frame_id(frame)
         self.goal = as_vector(goal, 3, "goal")
         self.settings = settings
+        # The servo's targets: the intermediate goals in order, then the goal.
+        self.targets = tuple(np.array(p, dtype=float) for p in settings.via) + (self.goal,)
+        self.leg = 0
+        self.target = self.targets[0]
         q = human.neutral.copy() if q0 is None else human.posture(q0, "q0")
         if not human.within_limits(q, tol=1e-9):
             bad = ", ".join(f"{j} by {v:.3g}" for j, v in human.limit_violations(q).items())
@@ -774,13 +922,15 @@ class _Simulation:
         q = self.q.copy()
         qd = np.zeros(nq)
         rec: dict[str, list[Any]] = {k: [] for k in ("t", "q", "qd", "tau", "x", "speed", "clear")}
-        window: deque[tuple[float, float]] = deque()
+        # (t, distance to the target, the free servo's cumulative approach) of the current leg.
+        window: deque[tuple[float, float, float]] = deque()
+        approach = 0.0
         status, message = "timeout", f"the goal was not reached within {s.duration:g} s"
         t = 0.0
         try:
             for k in range(steps + 1):
                 t = k * dt
-                tau, x, xd, clear = self._step_torques(q, qd, t)
+                tau, x, xd, clear = self._servo(q, qd, t)
                 speed = float(np.linalg.norm(xd))
                 if not (
                     np.all(np.isfinite(tau))
@@ -794,36 +944,45 @@ class _Simulation:
                         f"{speed:.3g} m/s); lower eta or k_v, or raise the rate"
                     )
                     break
-                error = float(np.linalg.norm(self.goal - x))
+                error = float(np.linalg.norm(self.target - x))
                 if k % s.record_every == 0 or self._contact is not None:
                     self._record(rec, t, q, qd, tau, x, speed, clear)
                 if self._contact is not None:
                     status = "collision"
                     message = self._collision_message(self._contact, t)
                     break
-                if error <= s.goal_tolerance and speed <= s.settle_speed:
+                if self.leg < len(self.targets) - 1:
+                    if error <= s.via_tolerance:
+                        # On to the next target; the stall window restarts with the leg.
+                        self.leg += 1
+                        self.target = self.targets[self.leg]
+                        window.clear()
+                        approach = 0.0
+                        error = float(np.linalg.norm(self.target - x))
+                elif error <= s.goal_tolerance and speed <= s.settle_speed:
                     status = "reached"
                     message = f"reached the goal within {error * 1e3:.2f} mm at t = {t:.3f} s"
                     break
                 # window[0]: the latest sample at least stall_time old, once there is one.
-                window.append((t, error))
+                window.append((t, error, approach))
+                approach += dt * min(s.v_max, s.k_p / s.k_v * error)
                 while len(window) > 1 and t - window[1][0] >= s.stall_time - 0.5 * dt:
                     window.popleft()
-                old_t, old_error = window[0]
-                if (
-                    t - old_t >= s.stall_time - 0.5 * dt
-                    and speed <= s.settle_speed
-                    and old_error - error < s.stall_progress
-                ):
-                    status = "local_minimum"
-                    message = (
-                        f"stalled {error * 1e3:.1f} mm from the goal at t = {t:.3f} s (a local "
-                        "minimum of the potential field: add an intermediate goal)"
-                    )
-                    break
+                old_t, old_error, old_approach = window[0]
+                if t - old_t >= s.stall_time - 0.5 * dt:
+                    progress = old_error - error
+                    # Slow and still (the paper's stable positioning short of the goal),
+                    # or moving without getting closer: the hand creeps along an obstacle
+                    # or the self-motion wanders while the hand is held.
+                    held = speed <= s.settle_speed and progress < s.stall_progress
+                    creeping = progress < s.stall_ratio * (approach - old_approach)
+                    if held or creeping:
+                        status = "local_minimum"
+                        message = self._stall_message(q, t, error)
+                        break
                 if k == steps:
                     break
-                qdd = self._accelerations(q, qd, tau)
+                qdd = self._qdd
                 qd[self.active] += dt * qdd
                 q[self.active] += dt * qd[self.active]
             if rec["t"] and rec["t"][-1] != t and status != "diverged":
@@ -882,13 +1041,21 @@ class _Simulation:
         # N^T = I - J^T Jbar^T (dynamically consistent: J A^-1 N^T = 0), from the exact
         # pseudo-inverse, which stays a projector where J loses rank.
         null_t = np.eye(a.size) - jac_next.T @ (ainv_jt @ lam_pinv).T
-        tau_obst, clear, contact = self._obstacle_torques(kin, t, null_t)
-        tau_limits = self._limit_torques(kin, null_t, ainv_jt, lam_pinv, jac_next)
+        tau_obst, clear, contact = self._obstacle_torques(kin, qd, t, null_t)
+        tau_limits = self._limit_torques(kin, qd, null_t, ainv_jt, lam_pinv, jac_next)
+        self._jac, self._tau_limits = jac_next, tau_limits
         # Eqs. 13-15: the velocity-limited straight-line servo.
-        xdot_d = (s.k_p / s.k_v) * (self.goal - x)
+        xdot_d = (s.k_p / s.k_v) * (self.target - x)
         norm = float(np.linalg.norm(xdot_d))
         nu = 1.0 if norm <= s.v_max else s.v_max / norm
         desired = nu * xdot_d  # (3,) [m/s]
+        if s.goal_fade and self.leg == len(self.targets) - 1 and np.any(tau_obst):
+            # Near the goal the obstacles' push on the end effector fades, by Ge and Cui's
+            # (2000) factor (|x_d - x| / goal_fade)^2, so that a goal inside a region of
+            # influence is still the field's minimum; their null-space share, which moves
+            # the links and not the hand, acts in full.
+            fade = min(1.0, float(np.linalg.norm(self.goal - x)) / s.goal_fade) ** 2
+            tau_obst = null_t @ tau_obst + fade * (tau_obst - null_t @ tau_obst)
         if s.obstacle_speed == "limited" and np.any(tau_obst):
             # The end effector's share of eq. 25: the acceleration J A^-1 Gamma_obstacles
             # it gives the hand (the decoupled unit mass of eq. 6). Eq. 30 adds it to
@@ -912,6 +1079,7 @@ class _Simulation:
     def _limit_torques(
         self,
         kin: Kinematics,
+        qd: np.ndarray,
         null_t: np.ndarray,
         ainv_jt: np.ndarray,
         lam_pinv: np.ndarray,
@@ -929,6 +1097,8 @@ class _Simulation:
         gamma = self.barrier.joint_forces(kin)[a]
         if not np.any(gamma):
             return np.zeros(a.size)
+        if s.barrier_damping:
+            gamma = gamma + self._limit_damping(kin.q[a], qd[a])
         # Eq. 30's joint-limit torque acts on its own joint (a diagonal Gamma), scaled by the
         # joint's effective inertia 1 / (A^-1)_ii so that gamma is the acceleration it
         # gives the joint, whatever the model's masses.
@@ -945,8 +1115,24 @@ class _Simulation:
         remainder[rows] = gamma[rows] - sub @ z
         return null_t @ (self._mass @ z) + inertia * remainder
 
+    def _limit_damping(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Damping of the joints closing in on a limit inside its barrier, (n,) [rad/s^2]."""
+        s, a = self.settings, self.active
+        lo, hi = self.human.lower[a], self.human.upper[a]
+        rho_min = self.barrier.rho_min
+        out = np.zeros(a.size)
+        for i in range(a.size):
+            for rho, closing, sign in (
+                (q[i] - lo[i], min(qd[i], 0.0), 1.0),
+                (hi[i] - q[i], max(qd[i], 0.0), -1.0),
+            ):
+                if rho < s.joint_rho_0 and closing:
+                    stiffness = _firas_stiffness(rho, s.joint_rho_0, s.joint_eta, rho_min)
+                    out[i] += sign * 2.0 * s.barrier_damping * math.sqrt(stiffness) * abs(closing)
+        return out
+
     def _obstacle_torques(
-        self, kin: Kinematics, t: float, null_t: np.ndarray
+        self, kin: Kinematics, qd: np.ndarray, t: float, null_t: np.ndarray
     ) -> tuple[np.ndarray, list[float], _Contact | None]:
         """Eqs. 18, 20, 23-25: FIRAS torques on the protected links, and their clearances.
 
@@ -958,10 +1144,13 @@ class _Simulation:
         tau = np.zeros(a.size)
         clear = []
         contact: _Contact | None = None
+        self._per_obstacle = []
         for index, (obstacle, protected, rho_min) in enumerate(
             zip(self.obstacles, self.protected, self.rho_min, strict=True)
         ):
             nearest = math.inf
+            own = np.zeros(a.size)
+            closest: tuple[str, float] | None = None  # the PSP deepest in the region
             for found in self.links.distances(kin, obstacle, t, None, protected):
                 nearest = min(nearest, found.distance)
                 if found.distance <= 0.0 and (contact is None or found.distance < contact.depth):
@@ -969,9 +1158,18 @@ class _Simulation:
                 rho = found.distance - obstacle.margin
                 if rho >= obstacle.rho_0:
                     continue
-                slope = max(firas(rho, obstacle.rho_0, s.eta, rho_min)[1], -s.max_acceleration)
+                if closest is None or rho < closest[1]:
+                    closest = (found.link, rho)
+                slope = firas(rho, obstacle.rho_0, s.eta, rho_min)[1]
                 capsule = self.links.capsule(kin, self.links.index(found.link))
                 jn = found.found.normal @ capsule.point_jacobian(found.found.lam)[:, a]
+                if s.barrier_damping:
+                    # The PSP closing in on the obstacle, damped at the ratio zeta of the
+                    # barrier's local stiffness U'' (a spring the PSP would ring on).
+                    closing = min(float(jn @ qd[a]), 0.0)  # [m/s], < 0 toward it
+                    stiffness = _firas_stiffness(rho, obstacle.rho_0, s.eta, rho_min)
+                    slope += 2.0 * s.barrier_damping * math.sqrt(stiffness) * closing
+                slope = max(slope, -s.max_acceleration)
                 inv_mass = float(jn @ cho_solve(self._factor, jn))
                 if s.avoidance == "null_space":
                     # Only the self-motion that leaves the hand alone; a PSP that the
@@ -985,9 +1183,62 @@ class _Simulation:
                 if inv_mass < 1e-9:
                     continue  # the moving joints cannot move this point along n
                 # Effective mass of the PSP along n: F* is the PSP's acceleration (eq. 20).
-                tau += jn * (-slope / inv_mass)
+                own += jn * (-slope / inv_mass)
+            tau += own
+            self._per_obstacle.append((own, closest))
             clear.append(nearest)
         return tau, clear, contact
+
+    def _stall_message(self, q: np.ndarray, t: float, error: float) -> str:
+        """Why the arm stalled, from the forces of the last step (at q, t)."""
+        a = self.active
+        last = self.leg == len(self.targets) - 1
+        where = (
+            "the goal"
+            if last
+            else f"intermediate goal {self.leg + 1} ({', '.join(f'{v:g}' for v in self.target)})"
+        )
+        head = (
+            f"stalled {error * 1e3:.1f} mm from {where} at t = {t:.3f} s: a local minimum of "
+            "the potential field (Khatib 1986 section 8)"
+        )
+        # The hand's acceleration from each term of eq. 30, along the way to the target.
+        x = self.human.kinematics(q).position(self.frame_id)
+        way = (self.target - x) / max(error, 1e-12)
+
+        def against(tau: np.ndarray) -> float:
+            return -float(way @ (self._jac @ cho_solve(self._factor, tau)))
+
+        causes = []
+        for obstacle, (tau, closest) in zip(self.obstacles, self._per_obstacle, strict=True):
+            if closest is None or against(tau) <= 0.0:
+                continue
+            link, rho = closest
+            inside = (
+                f"link '{link}' {rho * 1e3:.0f} mm from its margin, within rho_0 = "
+                f"{obstacle.rho_0 * 1e3:.0f} mm"
+            )
+            causes.append((against(tau), f"obstacle '{obstacle.name}' ({inside})"))
+        if against(self._tau_limits) > 0.0:
+            kin = self.human.kinematics(q)
+            gamma = self.barrier.joint_forces(kin)[a]
+            names = [self.human.joint_names[i] for i in a[np.flatnonzero(gamma)]]
+            causes.append((against(self._tau_limits), f"the limits of {', '.join(names)}"))
+        causes.sort(reverse=True)
+        strong = [text for push, text in causes if push >= 0.1 * causes[0][0]] if causes else []
+        if strong:
+            held = f"; the hand is held back by {' and '.join(strong)}"
+        else:
+            held = "; the arm cannot move the hand further that way (out of reach or singular)"
+        advice = (
+            ". The motion does not plan around obstacles: give intermediate goals ([motion] "
+            "via) that lead around them; if the goal itself lies within rho_0 of an obstacle "
+            "for a protected link, let the obstacles' push on the hand fade near the goal "
+            "([motion] goal_fade)"
+            if any(text.startswith("obstacle") for text in strong)
+            else ""
+        )
+        return head + held + advice
 
     def _collision_message(self, contact: _Contact, t: float) -> str:
         """Why a protected link touched an obstacle, with what to change."""
@@ -1016,10 +1267,28 @@ class _Simulation:
             )
         return f"{where}: the FIRAS forces did not keep it clear; raise eta or rho_0"
 
-    def _accelerations(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Forward dynamics of the moving joints: A qdd = Gamma - b - g."""
-        self._qdd = cho_solve(self._factor, tau - self._nle)
-        return self._qdd
+    def _servo(
+        self, q: np.ndarray, qd: np.ndarray, t: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[float]]:
+        """One servo step: Gamma of eq. 30 and the joint accelerations (``self._qdd``).
+
+        Eq. 31 is decoupled over the step at q+ = q + dt qdot + dt^2 qddot, predicted with
+        the last step's accelerations. Where the accelerations change fast (a stiff FIRAS
+        force, a violent self-motion), the prediction misses q+ and the end effector's
+        velocity at q+ misses the servo's; the torques are then recomputed at the q+ of the
+        new accelerations (a fixed point: the change of q+ is dt^2 times that of qddot).
+        """
+        a, dt = self.active, self.settings.dt
+        for _ in range(_PREDICTIONS):
+            predicted = self._qdd
+            out = self._step_torques(q, qd, t)
+            self._qdd = cho_solve(self._factor, out[0] - self._nle)  # A qdd = Gamma - b - g
+            # What missing q+ by dt^2 (qdd - predicted) does to the hand's velocity at q+,
+            # |dJ qdot+| <= |dq| |qdot+| times a lever arm of about a metre.
+            miss = dt * dt * float(np.max(np.abs(self._qdd - predicted)))
+            if miss * float(np.sum(np.abs(qd[a] + dt * self._qdd))) <= _PREDICTION_TOLERANCE:
+                break
+        return out
 
     def _trajectory(self, rec: dict[str, list[Any]], status: str, message: str) -> Trajectory:
         human = self.human

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import functools
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -13,9 +16,11 @@ from posture.motion import (
     MotionSettings,
     Trajectory,
     kinetic_energy_matrix,
+    load_motion_task,
     motion_settings_from_spec,
     simulate_reach,
     simulate_task,
+    simulate_task_file,
 )
 from posture.obstacles import (
     Box,
@@ -493,3 +498,170 @@ def test_motion_table():
     with pytest.raises(TaskFileError, match="must be > 0") as info:
         motion_settings_from_spec({"k_p": -1.0}, source="t.toml")
     assert info.value.field == "motion.k_p" and str(info.value).startswith("t.toml: motion.k_p")
+
+
+# Via points, goal fade, barrier damping and the catalogue's obstacle tasks ---------------------
+
+
+def test_via_points_make_a_polyline(full_body, start):
+    """The servo drives the hand to each intermediate goal in turn, in straight lines."""
+    via = (0.25, -0.45, 0.05)
+    settings = MotionSettings(via=[via])
+    motion = simulate_reach(full_body, "right_grip", GOAL, q0=start, joints=ARM, settings=settings)
+    assert motion.reached, motion.message
+    assert settings.via == (via,)
+    # It passed by the intermediate goal, which is off the straight line by 20 cm ...
+    passed = np.linalg.norm(motion.end_effector - np.array(via), axis=1).min()
+    assert passed <= settings.via_tolerance
+    straight = simulate_reach(full_body, "right_grip", GOAL, q0=start, joints=ARM)
+    assert np.linalg.norm(straight.end_effector - np.array(via), axis=1).min() > 0.15
+    # ... along the polyline start -> via -> goal, cutting the corner within the tolerance.
+    assert motion.path_deviation() < settings.via_tolerance
+    assert motion.max_speed <= 1.001 * V_MAX and motion.limits_held()
+    again = Trajectory.from_json(motion.to_json())
+    assert again.settings == motion.settings and again.path_deviation() == motion.path_deviation()
+
+
+def plate_beyond_the_goal() -> Obstacle:
+    """A plate 11 cm in front of GOAL: the goal is inside its region of influence for the hand."""
+    return Obstacle(
+        primitives=(Box(half_extents=[0.01, 0.15, 0.15], pose=[0.56, -0.25, 0.35]),),
+        name="plate",
+        rho_0=0.08,
+    )
+
+
+def test_goal_inside_a_region_of_influence_needs_the_goal_fade(full_body, start):
+    """Khatib's field has its minimum short of such a goal; the fade makes it the minimum."""
+    plate = plate_beyond_the_goal()
+    held = simulate_reach(full_body, "right_grip", GOAL, q0=start, joints=ARM, obstacles=[plate])
+    assert held.status == "local_minimum", held.message
+    assert held.final_error > 0.02 and held.duration < 4.0
+    assert "held back by obstacle 'plate' (link 'right_hand'" in held.message
+    assert "goal_fade" in held.message
+    faded = simulate_reach(
+        full_body,
+        "right_grip",
+        GOAL,
+        q0=start,
+        joints=ARM,
+        obstacles=[plate],
+        settings=MotionSettings(goal_fade=0.2),
+    )
+    assert faded.reached, faded.message
+    assert faded.min_clearance()["plate"] > 0.005  # the hand tilted away, through the null space
+    assert faded.max_speed <= 1.001 * V_MAX and faded.limits_held()
+
+
+#: Catalogue obstacle tasks of `posture motion`, with the obstacle that holds the hand when
+#: they run without their [motion] tables (the paper's field, no intermediate goal).
+CATALOGUE = {
+    "reach_past_shelf_edge": "shelf_board",
+    "reach_into_box": "crate",
+    "reach_under_table": "table_top",
+}
+
+
+@functools.cache
+def catalogue_motion(name: str) -> tuple[posture.Task, Trajectory]:
+    """`posture motion NAME`: the catalogue task with its [motion] table (run once)."""
+    return simulate_task_file(name)
+
+
+@pytest.mark.parametrize("name", CATALOGUE)
+def test_catalogue_obstacle_tasks_reach_their_goals(name):
+    """`posture motion TASK` with the task's [motion] table: reached, within every invariant."""
+    task, motion = catalogue_motion(name)
+    settings = motion.settings
+    assert motion.reached, motion.message
+    assert motion.final_error <= settings.goal_tolerance
+    assert motion.duration < 0.6 * settings.duration
+    assert motion.max_speed <= 1.001 * settings.v_max
+    assert motion.limits_held()
+    assert motion.check(speed_tolerance=0.001) == []
+    # Every protected link kept its margin from every obstacle (the task's clearance).
+    for obstacle in task.obstacles:
+        assert motion.min_clearance()[obstacle.name] > obstacle.margin, obstacle.name
+    # The hand went by each intermediate goal.
+    for via in settings.via:
+        near = np.linalg.norm(motion.end_effector - np.array(via), axis=1).min()
+        assert near <= settings.via_tolerance
+    # Locked joints did not move.
+    locked = [i for i, name in enumerate(motion.joint_names) if name not in motion.active_joints]
+    assert np.all(motion.q[:, locked] == motion.q[0, locked])
+
+
+@pytest.mark.parametrize(("name", "holder"), CATALOGUE.items(), ids=CATALOGUE.keys())
+def test_catalogue_obstacle_tasks_stall_quickly_without_their_motion_table(name, holder):
+    """The paper's field alone: a local minimum in front of (or short of) the obstacle.
+
+    Reported within a few simulated seconds, with what holds the hand; these timed out after
+    10 s before, the hand creeping along the obstacle faster than the old stall speed.
+    """
+    _, motion = simulate_task_file(name, settings=MotionSettings())
+    assert motion.status == "local_minimum", motion.message
+    assert motion.duration < 6.0
+    assert motion.final_error > 0.03
+    assert f"held back by obstacle '{holder}'" in motion.message
+    assert "local minimum" in motion.message and "via" in motion.message
+    assert motion.max_speed <= 1.001 * V_MAX and motion.limits_held()
+    assert min(motion.min_clearance().values()) > 0.0
+
+
+def test_look_at_task_is_not_a_reach_motion():
+    with pytest.raises(InvalidInput, match="the task has direction goals only"):
+        simulate_task_file("look_past_panel")
+
+
+def test_speed_limit_holds_under_a_violent_self_motion():
+    """Null-space avoidance under the table throws the joints about (5-10 rad/s).
+
+    The servo step is recomputed where its predicted end posture misses; with the prediction
+    from the last step alone the hand reached 1.034 V_max.
+    """
+    _, motion = simulate_task_file(
+        "reach_under_table", settings=MotionSettings(avoidance="null_space")
+    )
+    assert motion.reached, motion.message
+    idx = [motion.joint_names.index(j) for j in motion.active_joints]
+    assert np.abs(motion.velocity[:, idx]).max() > 4.0  # the violent self-motion is there
+    assert motion.max_speed <= 1.001 * V_MAX
+    assert motion.limits_held() and motion.min_clearance()["table_top"] > 0.0
+
+
+def test_barrier_damping_keeps_the_wrist_from_ringing():
+    """Into the box, the undamped barriers ring the light wrist between the walls and limits."""
+    task, damped = catalogue_motion("reach_into_box")
+    assert damped.settings.barrier_damping > 0.0
+    ringing = simulate_task(task, settings=replace(damped.settings, barrier_damping=0.0))
+    idx = [damped.joint_names.index(j) for j in damped.active_joints]
+    assert ringing.reached and ringing.limits_held()
+    assert np.abs(damped.velocity[:, idx]).max() < 4.0
+    assert np.abs(ringing.velocity[:, idx]).max() > 5.0
+
+
+def test_via_and_stall_settings_errors():
+    with pytest.raises(InvalidInput, match="via: point 0: expected 3 numbers"):
+        MotionSettings(via=[[0.1, 0.2]])
+    with pytest.raises(InvalidInput, match="via: expected a list of"):
+        MotionSettings(via="above")
+    with pytest.raises(InvalidInput, match="stall_ratio: must be < 1"):
+        MotionSettings(stall_ratio=1.0)
+    with pytest.raises(InvalidInput, match="goal_fade: must be >= 0"):
+        MotionSettings(goal_fade=-0.1)
+    with pytest.raises(TaskFileError, match="point 1: expected 3 numbers") as info:
+        motion_settings_from_spec({"via": [[0.1, 0.2, 0.3], [0.1]]}, source="t.toml")
+    assert info.value.field == "motion.via"
+
+
+def test_task_file_motion_table(tmp_path):
+    task, settings = load_motion_task("reach_into_box")
+    assert task.name == "reach_into_box" and len(settings.via) == 1 and settings.goal_fade > 0.0
+    path = tmp_path / "t.toml"
+    path.write_text(
+        'human = "full_body"\n[[goals]]\nkind = "position"\nframe = "right_grip"\n'
+        "target = [0.4, -0.2, 0.1]\n[motion]\nvia = [[0.1, 0.2]]\n"
+    )
+    with pytest.raises(TaskFileError, match="point 0: expected 3 numbers") as info:
+        simulate_task_file(path)
+    assert info.value.field == "motion.via" and str(path) in str(info.value)
