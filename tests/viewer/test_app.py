@@ -196,11 +196,12 @@ def test_every_goal_kind_is_drawn_and_solved():
         for goal in goals:
             assert goal.label in text
         # The direction goal's ray starts at the eyes and points along the line of sight.
-        ray = app.goal_visuals[1].ray.points[0]
-        np.testing.assert_allclose(ray[0], human.frame_position(app.q, "gaze"), atol=1e-9)
+        # (viser keeps points as float32: about 1e-7 relative.)
+        ray = app.goal_visuals[1].ray.points[0].astype(float)
+        np.testing.assert_allclose(ray[0], human.frame_position(app.q, "gaze"), atol=1e-6)
         sight = human.frame_rotation(app.q, "gaze")[:, 0]
         direction = (ray[1] - ray[0]) / np.linalg.norm(ray[1] - ray[0])
-        np.testing.assert_allclose(direction, sight, atol=1e-9)
+        np.testing.assert_allclose(direction, sight, atol=1e-6)
 
 
 def test_orientation_pose_and_line_goals_are_steered_by_rotation():
