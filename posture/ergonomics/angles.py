@@ -467,6 +467,14 @@ class _Calibration:
         pos, rot = self._kinematics(ref)
         self.basis = self._reference_basis(pos)
         self.offsets = {n: rot[n].T @ self.basis for n in self.ids}
+        # Only the segments whose orientation some angle reads (a study scores every
+        # target, so the 25 frames' products would cost a fifth of a solve).
+        oriented = {frames.pelvis, frames.thorax, frames.head}
+        for side in ("right", "left"):
+            arm = frames.arm(side)
+            if arm is not None:
+                oriented |= {arm.upper_arm, arm.lower_arm, arm.hand}
+        self.oriented = tuple(n for n in self.ids if n in oriented)
         self.raise_reference: dict[str, float] = {}
         thorax = self.basis  # the thorax's anatomical frame at the reference
         for side in ("right", "left"):
@@ -478,8 +486,11 @@ class _Calibration:
     def _kinematics(self, q: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
         pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
         oMf = self.data.oMf
-        pos = {n: oMf[i].translation.copy() for n, i in self.ids.items()}
-        rot = {n: oMf[i].rotation.copy() for n, i in self.ids.items()}
+        pos, rot = {}, {}
+        for n, i in self.ids.items():
+            placement = oMf[i]  # one binding object per frame, then its copies
+            pos[n] = placement.translation.copy()
+            rot[n] = placement.rotation.copy()
         return pos, rot
 
     def _reference_basis(self, pos: dict[str, np.ndarray]) -> np.ndarray:
@@ -506,7 +517,7 @@ class _Calibration:
     def evaluate(self, human: Human, q: np.ndarray) -> BodyAngles:
         pos, rot = self._kinematics(q)
         fr = self.frames
-        anat = {n: rot[n] @ self.offsets[n] for n in self.ids}
+        anat = {n: rot[n] @ self.offsets[n] for n in self.oriented}
         pelvis, thorax = anat[fr.pelvis], anat[fr.thorax]
         trunk = _trunk(pelvis, thorax)
         neck = _neck(thorax, anat[fr.head]) if fr.head else None
