@@ -35,7 +35,24 @@ from posture.exceptions import HumanModelError, InvalidInput
 from posture.goals.goal import as_vector, skew
 from posture.humans import Human, Kinematics
 from posture.obstacles.compound import Obstacle
-from posture.obstacles.primitives import SegmentDistance
+from posture.obstacles.primitives import (
+    SegmentDistance,
+    kernel_code,
+    kernel_parameters,
+    segment_distance_rows,
+)
+
+try:
+    import numba
+except ImportError:  # pragma: no cover - numba is a dependency; NumPy pairs otherwise
+    numba = None
+
+
+def _jit(fn):  # noqa: ANN001, ANN202
+    if numba is None:  # pragma: no cover
+        return fn
+    return numba.njit(cache=True, fastmath=False, error_model="numpy")(fn)
+
 
 #: Uniform body density of the radius rule [kg/m^3] (1.05 g/cm^3).
 BODY_DENSITY = 1050.0
@@ -282,6 +299,341 @@ def _point(kin: Kinematics, frame_id: int, offset: np.ndarray) -> tuple[np.ndarr
     r = kin.rotation(frame_id) @ offset
     # v_point = v_origin + omega x r = v_origin - skew(r) omega.
     return position + r, jac[:3] - skew(r) @ jac[3:]
+
+
+@dataclass(frozen=True, eq=False)
+class PairDistances:
+    """The (obstacle, protected link, primitive) pairs of a :class:`LinkPairs` at a posture.
+
+    Attributes:
+        distance: Signed capsule clearance of each pair [m], (P,).
+        gradient: d distance / dq of each pair, (P, n) (n: the columns asked for).
+        lam: Lambda of each pair's closest link point (eq. 26), (P,).
+        normal: Outward unit normal at each pair's closest point, world, (P, 3).
+        grad_start: d distance / d m1 of each pair, world, (P, 3) ((1 - lambda) normal).
+        grad_end: d distance / d m2 of each pair, world, (P, 3) (lambda normal).
+        link_row: Row of each pair's link in the end-point arrays, (P,).
+        start_jacobian: [linear; angular] Jacobians of the used links' m1, (L, 6, n).
+        end_jacobian: The same for m2, (L, 6, n).
+    """
+
+    distance: np.ndarray
+    gradient: np.ndarray
+    lam: np.ndarray
+    normal: np.ndarray
+    grad_start: np.ndarray
+    grad_end: np.ndarray
+    link_row: np.ndarray
+    start_jacobian: np.ndarray
+    end_jacobian: np.ndarray
+
+    def curvature(self, weights: np.ndarray) -> np.ndarray:
+        r"""sum_p w_p d2 distance_p / dq dq with each pair's end-point gradients held, (n, n).
+
+        With lambda and n fixed, distance_p = n^T m(q) - const., m = (1 - lambda) m1 +
+        lambda m2, so its Hessian is the kinematic curvature of the end points weighted by
+        their gradients (:func:`add_point_curvature`). Leaves out the primitive's own
+        curvature (zero on a face) and the motion of lambda (Danskin: first order only).
+
+        Args:
+            weights: Weight of each pair, (k,) for the first k pairs; 0 skips a pair.
+        """
+        n = self.gradient.shape[1]
+        out = np.zeros((n, n))
+        weights = np.ascontiguousarray(weights, dtype=float)
+        if np.any(weights):
+            _pair_curvature(
+                weights,
+                self.link_row,
+                self.grad_start,
+                self.grad_end,
+                self.start_jacobian,
+                self.end_jacobian,
+                out,
+            )
+        return out
+
+
+@_jit
+def _link_points(fpos, frot, fjac, frame, offset, points, jac):  # noqa: ANN001, ANN202
+    """Points fixed in frames and their [linear; angular] Jacobians, compiled.
+
+    Point l is ``offset[l]`` in frame ``frame[l]`` (placed by fpos, frot; Jacobian fjac,
+    (F, 6, n)): p = o + R c, J_lin = J_o - skew(R c) J_w.
+    """
+    n = fjac.shape[2]
+    for li in range(frame.shape[0]):
+        f = frame[li]
+        r0, r1, r2 = 0.0, 0.0, 0.0
+        for a in range(3):
+            r = frot[f, a, 0] * offset[li, 0] + frot[f, a, 1] * offset[li, 1]
+            r += frot[f, a, 2] * offset[li, 2]
+            points[li, a] = fpos[f, a] + r
+            if a == 0:
+                r0 = r
+            elif a == 1:
+                r1 = r
+            else:
+                r2 = r
+        for v in range(n):
+            wx, wy, wz = fjac[f, 3, v], fjac[f, 4, v], fjac[f, 5, v]
+            # J_lin - r x w... = J_lin + w x r
+            jac[li, 0, v] = fjac[f, 0, v] + wy * r2 - wz * r1
+            jac[li, 1, v] = fjac[f, 1, v] + wz * r0 - wx * r2
+            jac[li, 2, v] = fjac[f, 2, v] + wx * r1 - wy * r0
+            jac[li, 3, v] = wx
+            jac[li, 4, v] = wy
+            jac[li, 5, v] = wz
+
+
+@_jit
+def _pair_gradients(link_row, ga, gb, start_jac, end_jac, gradient):  # noqa: ANN001, ANN202
+    """gradient[r] = ga[r] . J_m1 + gb[r] . J_m2 of each row's link (eq. 20)."""
+    n = gradient.shape[1]
+    for r in range(link_row.shape[0]):
+        li = link_row[r]
+        for v in range(n):
+            s = 0.0
+            for a in range(3):
+                s += ga[r, a] * start_jac[li, a, v] + gb[r, a] * end_jac[li, a, v]
+            gradient[r, v] = s
+
+
+@_jit
+def add_point_curvature(jac, vx, vy, vz, out):  # noqa: ANN001, ANN202
+    """Add d2 (v . p) / dq dq of a point p fixed in a frame to ``out`` (n, n), compiled.
+
+    ``jac`` is [linear Jacobian of p; angular Jacobian of its frame] (6, n). As
+    :meth:`posture.humans.Kinematics.point_hessian_dot` (the frame-origin case): column b
+    of p's Jacobian turns with every joint a at or above it, so entry (a, b), a <= b in
+    the model's joint order (parents first), is w_a . (J_b x v), and the matrix is
+    symmetric; exact for fixed-base trees of 1-DOF joints, whatever point of the last body
+    p is. Columns may be a subset of q's, in increasing order.
+    """
+    n = out.shape[0]
+    for b in range(n):
+        cx = jac[1, b] * vz - jac[2, b] * vy
+        cy = jac[2, b] * vx - jac[0, b] * vz
+        cz = jac[0, b] * vy - jac[1, b] * vx
+        for a in range(b + 1):
+            e = jac[3, a] * cx + jac[4, a] * cy + jac[5, a] * cz
+            out[a, b] += e
+            if a != b:
+                out[b, a] += e
+
+
+@_jit
+def _pair_curvature(weights, link_row, ga, gb, start_jac, end_jac, out):  # noqa: ANN001, ANN202
+    """Add sum_r w_r (kinematic curvature of row r's end-point gradients) to ``out``."""
+    links = start_jac.shape[0]
+    vs = np.zeros((links, 3))
+    ve = np.zeros((links, 3))
+    used = np.zeros(links, dtype=np.bool_)
+    for r in range(weights.shape[0]):
+        w = weights[r]
+        if w == 0.0:
+            continue
+        li = link_row[r]
+        used[li] = True
+        for a in range(3):
+            vs[li, a] += w * ga[r, a]
+            ve[li, a] += w * gb[r, a]
+    for li in range(links):
+        if used[li]:
+            add_point_curvature(start_jac[li], vs[li, 0], vs[li, 1], vs[li, 2], out)
+            add_point_curvature(end_jac[li], ve[li, 0], ve[li, 1], ve[li, 2], out)
+
+
+class LinkPairs:
+    """Every (obstacle, protected link, primitive) pair of some obstacles, evaluated at once.
+
+    Pairs are ordered by obstacle, then protected link, then primitive (the rows of
+    :class:`posture.obstacles.ClearanceConstraint`). Pairs with a compiled kernel
+    (:func:`posture.obstacles.primitives.kernel_code`) are answered in one call of
+    :func:`~posture.obstacles.primitives.segment_distance_rows`, the others through
+    :meth:`Obstacle.segment_distances`; the results are the same to rounding.
+
+    Args:
+        link_set: The links.
+        obstacles: The obstacles.
+        protected: For each obstacle, the indices of the links it protects.
+    """
+
+    def __init__(
+        self,
+        link_set: LinkSet,
+        obstacles: Sequence[Obstacle],
+        protected: Sequence[Sequence[int]],
+    ):
+        self.link_set = link_set
+        self.obstacles = tuple(obstacles)
+        used = sorted({i for links in protected for i in links})
+        self.links = tuple(used)
+        where = {i: row for row, i in enumerate(used)}
+        rows = [
+            (o, i, p)
+            for o, (obstacle, links) in enumerate(zip(self.obstacles, protected, strict=True))
+            for i in links
+            for p in range(len(obstacle.primitives))
+        ]
+        self.rows = tuple(rows)
+        prims = [self.obstacles[o].primitives[p] for o, _, p in rows]
+        self.codes = np.array([kernel_code(prim) for prim in prims], dtype=np.int64).reshape(-1)
+        self.parameters = np.array([kernel_parameters(prim) for prim in prims]).reshape(-1, 3)
+        self.link_row = np.array([where[i] for _, i, _ in rows], dtype=np.int64)
+        self.radii = np.array([link_set.links[i].radius for _, i, _ in rows])
+        self.fast = np.flatnonzero(self.codes >= 0)
+        fast, count = self.fast, len(rows)
+        # The compiled rows, and the same three times over for the end points.
+        self._fast_rows = (
+            np.ascontiguousarray(self.codes[fast]),
+            np.ascontiguousarray(self.parameters[fast]),
+            self.radii[fast],
+        )
+        self._fast_rows3 = tuple(np.concatenate([a] * 3) for a in self._fast_rows)
+        self._where3 = np.concatenate([fast, fast + count, fast + 2 * count])
+        self._link_row3 = np.concatenate([self.link_row] * 3)
+        # Python pairs, grouped by (obstacle, link): one segment_distances call each.
+        slow: dict[tuple[int, int], list[tuple[int, int]]] = {}
+        for r, (o, i, p) in enumerate(rows):
+            if self.codes[r] < 0:
+                slow.setdefault((o, i), []).append((r, p))
+        self._slow = tuple((o, i, tuple(entries)) for (o, i), entries in slow.items())
+        self._moving = any(self.obstacles[o].moving for o, _, _ in rows)
+        self._placed: tuple[float, tuple[np.ndarray, ...]] | None = None
+        # The frames the used links' end points hang on, once each.
+        frames: dict[int, int] = {}
+        for i in used:
+            for fid in link_set._frames[i]:
+                frames.setdefault(fid, len(frames))
+        self._frame_ids = tuple(frames)
+        self._start_frame = np.array([frames[link_set._frames[i][0]] for i in used], dtype=np.int64)
+        self._end_frame = np.array([frames[link_set._frames[i][1]] for i in used], dtype=np.int64)
+        self._start_offset = np.array([link_set.links[i].start_offset for i in used]).reshape(-1, 3)
+        self._end_offset = np.array([link_set.links[i].end_offset for i in used]).reshape(-1, 3)
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def placements(self, t: float = 0.0, ends: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """World axes (P, 3, 3) and origins (P, 3) of the compiled pairs' primitives.
+
+        ``ends``: the same three times over (the rows of ``evaluate(..., ends=True)``).
+        """
+        placed = self._placed
+        if placed is None or (self._moving and placed[0] != t):
+            count = self.fast.size
+            rot, origin = np.empty((count, 3, 3)), np.empty((count, 3))
+            for k, r in enumerate(self.fast):
+                o, _, p = self.rows[r]
+                obstacle = self.obstacles[o]
+                outer = obstacle.pose.at(t)
+                inner = obstacle.primitives[p].pose.at(t)
+                rot[k] = outer.rotation @ inner.rotation
+                origin[k] = outer.translation + outer.rotation @ inner.translation
+            tiled = (np.concatenate([rot] * 3), np.concatenate([origin] * 3))
+            placed = self._placed = (t, (rot, origin, *tiled))
+        arrays = placed[1]
+        return (arrays[2], arrays[3]) if ends else (arrays[0], arrays[1])
+
+    def _endpoints(
+        self, kin: Kinematics, columns: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """m1, m2 (L, 3) of the used links and their Jacobians (L, 6, n) on ``columns``."""
+        count = len(self._frame_ids)
+        n = kin.human.model.nv if columns is None else columns.size
+        fpos, frot, fjac = np.empty((count, 3)), np.empty((count, 3, 3)), np.empty((count, 6, n))
+        for f, fid in enumerate(self._frame_ids):
+            fpos[f] = kin.position(fid)
+            frot[f] = kin.rotation(fid)
+            jac = kin.jacobian(fid)
+            fjac[f] = jac if columns is None else jac[:, columns]
+        links = len(self.links)
+        starts, ends = np.empty((links, 3)), np.empty((links, 3))
+        start_jac, end_jac = np.empty((links, 6, n)), np.empty((links, 6, n))
+        _link_points(fpos, frot, fjac, self._start_frame, self._start_offset, starts, start_jac)
+        _link_points(fpos, frot, fjac, self._end_frame, self._end_offset, ends, end_jac)
+        return starts, ends, start_jac, end_jac
+
+    def evaluate(
+        self,
+        kin: Kinematics,
+        t: float = 0.0,
+        ends: bool = False,
+        columns: np.ndarray | None = None,
+    ) -> PairDistances:
+        """Distances, gradients and closest points of every pair at the posture of ``kin``.
+
+        Args:
+            kin: Kinematics of the posture.
+            t: Time [s] (moving obstacles).
+            ends: Also the distances of each pair's two end points m1 and m2 (as
+                zero-length capsules of the link's radius), after the P pairs: rows P..2P-1
+                for m1 (lambda = 0), 2P..3P-1 for m2 (lambda = 1). Every end-point
+                distance is at least its pair's distance, so ``distance >= margin`` on the
+                pairs implies it on the end points; solvers use these smooth rows to see
+                both ends of a link that lies along a face, where the pair's distance is
+                the minimum of the two and has a kink.
+            columns: Keep only these columns of q in the gradients and Jacobians (the
+                variables of a solver, in increasing order); default all nv.
+
+        Returns:
+            The :class:`PairDistances` (P or 3P rows).
+        """
+        starts, ends_, start_jac, end_jac = self._endpoints(kin, columns)
+        count = len(self.rows)
+        total = 3 * count if ends else count
+        distance, lam, normal = np.empty(total), np.empty(total), np.empty((total, 3))
+        grad_a, grad_b = np.empty((total, 3)), np.empty((total, 3))
+        fast = self.fast
+        if fast.size:
+            rot, origin = self.placements(t, ends)
+            rows = self.link_row[fast]
+            a, b = starts[rows], ends_[rows]
+            codes, parameters, radii = self._fast_rows3 if ends else self._fast_rows
+            if ends:
+                a, b = np.concatenate([a, a, b]), np.concatenate([b, a, b])
+            found = segment_distance_rows(codes, parameters, rot, origin, a, b, radii)
+            where = self._where3 if ends else fast
+            distance[where], normal[where] = found.distance, found.normal
+            grad_a[where], grad_b[where] = found.grad_start, found.grad_end
+            lam[fast] = found.lam[: fast.size]
+        for o, i, entries in self._slow:
+            row = self.links.index(i)
+            radius = self.link_set.links[i].radius
+            obstacle = self.obstacles[o]
+            out = obstacle.segment_distances(starts[row], ends_[row], radius, t)
+            points = (
+                (obstacle.point_distances(starts[row], t), obstacle.point_distances(ends_[row], t))
+                if ends
+                else ()
+            )
+            for r, p in entries:
+                d = out[p]
+                assert d is not None  # internal invariant: no cutoff
+                distance[r], lam[r], normal[r] = d.distance, d.lam, d.normal
+                grad_a[r], grad_b[r] = d.grad_start, d.grad_end
+                for k, found_points in enumerate(points, start=1):
+                    point = found_points[p]
+                    distance[r + k * count] = point.distance - radius
+                    normal[r + k * count] = point.gradient
+                    grad_a[r + k * count] = point.gradient
+                    grad_b[r + k * count] = 0.0
+        rows = self.link_row
+        if ends:
+            # The end-point rows are zero-length segments at m1 (lambda 0) and at m2 (whose
+            # gradient belongs to m2's Jacobian: lambda 1).
+            lam[count : 2 * count] = 0.0
+            lam[2 * count :] = 1.0
+            grad_b[2 * count :] += grad_a[2 * count :]
+            grad_a[2 * count :] = 0.0
+            rows = self._link_row3
+        # d distance / dq = g_1^T J_m1 + g_2^T J_m2 (eq. 20: n^T J_m, m the closest point).
+        gradient = np.empty((total, start_jac.shape[2]))
+        _pair_gradients(rows, grad_a, grad_b, start_jac, end_jac, gradient)
+        return PairDistances(
+            distance, gradient, lam, normal, grad_a, grad_b, rows, start_jac, end_jac
+        )
 
 
 def link_distance(

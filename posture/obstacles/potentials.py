@@ -13,9 +13,15 @@ dU/dq = dU/drho n^T J_m, where -dU/drho n is the FIRAS force of eq. 18 and J_m t
 Jacobian (eq. 20 without the kinetic energy matrix: a posture has no dynamics). The
 joint-limit potential of eqs. 27-29 is :class:`posture.costs.JointLimitBarrier`.
 
-:class:`ClearanceConstraint` is the hard form: one constraint per (obstacle, primitive,
-link), g = (margin - d) / tolerance <= 0, with its Jacobian, in the convention of
-:meth:`posture.goals.goal.Goal.constraints`.
+:class:`ClearanceConstraint` is the hard form: one constraint per (obstacle, protected
+link, primitive), g = (margin - d) / tolerance <= 0, with its Jacobian, in the convention
+of :meth:`posture.goals.goal.Goal.constraints`.
+
+Both evaluate all their (link, primitive) pairs in one pass
+(:class:`posture.obstacles.links.LinkPairs`): the links' end points from the frames'
+Jacobians and the distances of points, spheres, planes, half-spaces and boxes in compiled
+kernels (:func:`posture.obstacles.primitives.segment_distance_rows`), about 60 us for the
+15 pairs of ``reach_into_box`` instead of 650 us pair by pair.
 """
 
 from __future__ import annotations
@@ -32,7 +38,14 @@ from posture.costs.discomfort import check_weight, option_number, require_bound
 from posture.exceptions import InvalidInput, PostureError
 from posture.humans import Human, Kinematics
 from posture.obstacles.compound import Obstacle
-from posture.obstacles.links import Link, LinkDistance, LinkSet, default_links
+from posture.obstacles.links import (
+    Link,
+    LinkDistance,
+    LinkPairs,
+    LinkSet,
+    PairDistances,
+    default_links,
+)
 
 
 def firas(rho: float, rho_0: float, eta: float, rho_min: float = 0.0) -> tuple[float, float]:
@@ -64,6 +77,21 @@ def firas(rho: float, rho_0: float, eta: float, rho_min: float = 0.0) -> tuple[f
         return math.inf, -math.inf
     gap = 1.0 / rho - 1.0 / rho_0
     return 0.5 * eta * gap * gap, -eta * gap / (rho * rho)
+
+
+def firas_curvature(rho: float, rho_0: float, eta: float, rho_min: float = 0.0) -> float:
+    """Second derivative d2U/drho2 of :func:`firas` (0 beyond rho_0; +inf at a pure barrier).
+
+    U'' = eta (1 / rho^4 + 2 (1 / rho - 1 / rho_0) / rho^3) on (0, rho_0), the constant of
+    the Taylor continuation below ``rho_min``.
+    """
+    if rho >= rho_0:
+        return 0.0
+    if rho_min > 0.0 and rho < rho_min:
+        rho = rho_min
+    if rho <= 0.0:
+        return math.inf
+    return eta * (1.0 / rho**4 + 2.0 * (1.0 / rho - 1.0 / rho_0) / rho**3)
 
 
 def _obstacles_option(obstacles: Any) -> tuple[Obstacle, ...]:
@@ -129,6 +157,7 @@ class ObstaclePotential(CostTerm):
     _human: Human | None = field(default=None, init=False, repr=False)
     _links: LinkSet | None = field(default=None, init=False, repr=False)
     _protected: tuple[tuple[int, ...], ...] = field(default=(), init=False, repr=False)
+    _table: LinkPairs | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         check_weight(self)
@@ -162,6 +191,8 @@ class ObstaclePotential(CostTerm):
         object.__setattr__(bound, "_human", human)
         object.__setattr__(bound, "_links", link_set)
         object.__setattr__(bound, "_protected", protected)
+        table = LinkPairs(link_set, self.obstacles, protected)  # type: ignore[arg-type]
+        object.__setattr__(bound, "_table", table)
         return bound
 
     def at_time(self, t: float) -> ObstaclePotential:
@@ -188,35 +219,59 @@ class ObstaclePotential(CostTerm):
                 out.append((obstacle, found))
         return out
 
+    def _rows(self, kin: Kinematics) -> tuple[PairDistances, list[tuple[float, float, float]]]:
+        """Every pair's distances and its (rho, U, dU/drho) (eqs. 17-18)."""
+        require_bound(self, kin)
+        table = self._table
+        assert table is not None  # bound (require_bound)
+        pairs = table.evaluate(kin, self.time)
+        out = []
+        for (o, _, _), dist in zip(table.rows, pairs.distance.tolist(), strict=True):
+            obstacle = self.obstacles[o]  # type: ignore[index]
+            rho = dist - obstacle.margin
+            out.append((rho, *firas(rho, obstacle.rho_0, obstacle.eta, self.rho_min)))
+        return pairs, out
+
     def value(self, kin: Kinematics) -> float:
         """Sum of the FIRAS potentials (eqs. 17, 23, 25) of every protected link."""
-        total = 0.0
-        for obstacle, found in self._pairs(kin, cutoff=True):
-            rho = found.distance - obstacle.margin
-            total += firas(rho, obstacle.rho_0, obstacle.eta, self.rho_min)[0]
-        return float(total)
+        return self.value_and_gradient(kin)[0]
 
     def gradient(self, kin: Kinematics) -> np.ndarray:
         """dU/dq = sum dU/drho n^T J_m over the pairs within reach, (nv,)."""
-        grad = np.zeros(kin.human.model.nv)
-        for obstacle, found in self._pairs(kin, cutoff=True):
-            rho = found.distance - obstacle.margin
-            slope = firas(rho, obstacle.rho_0, obstacle.eta, self.rho_min)[1]
-            if slope != 0.0:
-                grad += slope * found.gradient
-        return grad
+        return self.value_and_gradient(kin)[1]
 
     def value_and_gradient(self, kin: Kinematics) -> tuple[float, np.ndarray]:
         """Value and gradient from one pass over the link distances."""
-        total = 0.0
-        grad = np.zeros(kin.human.model.nv)
-        for obstacle, found in self._pairs(kin, cutoff=True):
-            rho = found.distance - obstacle.margin
-            value, slope = firas(rho, obstacle.rho_0, obstacle.eta, self.rho_min)
-            total += value
-            if slope != 0.0:
-                grad += slope * found.gradient
-        return float(total), grad
+        pairs, found = self._rows(kin)
+        total = float(sum(u for _, u, _ in found))
+        slopes = np.array([slope for _, _, slope in found])
+        grad = slopes @ pairs.gradient if slopes.size else np.zeros(kin.human.model.nv)
+        return total, grad
+
+    def hessian(self, kin: Kinematics) -> np.ndarray:
+        r"""A Hessian of the potential for Newton-type solvers, (nv, nv).
+
+        sum U''(rho) grad d grad d^T + U'(rho) d2 d over the pairs within reach: the
+        Gauss-Newton part of each FIRAS term and the kinematic curvature of its distance
+        with the closest point held (:meth:`PairDistances.curvature`).
+        """
+        pairs, found = self._rows(kin)
+        nv = kin.human.model.nv
+        out = np.zeros((nv, nv))
+        slopes = np.zeros(len(found))
+        for k, ((o, _, _), (rho, _, slope)) in enumerate(
+            zip(self._table.rows, found, strict=True)  # type: ignore[union-attr]
+        ):
+            if slope == 0.0:
+                continue
+            obstacle = self.obstacles[o]  # type: ignore[index]
+            curv = firas_curvature(rho, obstacle.rho_0, obstacle.eta, self.rho_min)
+            row = pairs.gradient[k]
+            out += min(curv, 1e12) * np.outer(row, row)
+            slopes[k] = slope
+        if np.any(slopes):
+            out += pairs.curvature(slopes)
+        return out
 
     def distances(self, kin: Kinematics) -> tuple[LinkDistance, ...]:
         """Every (obstacle, primitive, protected link) distance at the posture of ``kin``."""
@@ -231,12 +286,30 @@ class ObstaclePotential(CostTerm):
 
 
 @dataclass(frozen=True, eq=False)
+class ClearanceState:
+    """The clearance rows at one posture (:meth:`ClearanceConstraint.evaluate`).
+
+    Attributes:
+        g: Constraint values (margin - d) / tolerance, (c,).
+        jacobian: dg/dq, (c, nv).
+        pairs: The distances, gradients, closest points and end-point Jacobians of the
+            rows' (link, primitive) pairs.
+    """
+
+    g: np.ndarray
+    jacobian: np.ndarray
+    pairs: PairDistances
+
+
+@dataclass(frozen=True, eq=False)
 class ClearanceConstraint:
     """Hard clearance constraints: every protected link keeps distance >= margin.
 
-    One row per (obstacle, primitive, protected link), in that order:
+    One row per (obstacle, protected link, primitive), in that order:
     g = (margin - d) / tolerance <= 0 (dimensionless; 1 means ``tolerance`` too close),
-    dg/dq = -(d d/dq) / tolerance.
+    dg/dq = -(d d/dq) / tolerance. The rows are evaluated all at once
+    (:class:`posture.obstacles.links.LinkPairs`, compiled for points, spheres, planes,
+    half-spaces and boxes).
 
     Attributes:
         obstacles: The obstacles (each with its margin, tolerance and links).
@@ -250,6 +323,11 @@ class ClearanceConstraint:
     _human: Human | None = field(default=None, init=False, repr=False)
     _links: LinkSet | None = field(default=None, init=False, repr=False)
     _protected: tuple[tuple[int, ...], ...] = field(default=(), init=False, repr=False)
+    _pairs: LinkPairs | None = field(default=None, init=False, repr=False)
+    _margins: np.ndarray = field(default_factory=lambda: np.zeros(0), init=False, repr=False)
+    _scales: np.ndarray = field(default_factory=lambda: np.zeros(0), init=False, repr=False)
+    _margins3: np.ndarray = field(default_factory=lambda: np.zeros(0), init=False, repr=False)
+    _scales3: np.ndarray = field(default_factory=lambda: np.zeros(0), init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "obstacles", _obstacles_option(self.obstacles))
@@ -260,9 +338,18 @@ class ClearanceConstraint:
         """Resolve the links against ``human`` (see :meth:`ObstaclePotential.bind`)."""
         link_set, protected = _bind_links(human, self.links, self.obstacles)  # type: ignore[arg-type]
         bound = _copy(self)
+        pairs = LinkPairs(link_set, self.obstacles, protected)  # type: ignore[arg-type]
+        rows = [self.obstacles[o] for o, _, _ in pairs.rows]  # type: ignore[index]
         object.__setattr__(bound, "_human", human)
         object.__setattr__(bound, "_links", link_set)
         object.__setattr__(bound, "_protected", protected)
+        object.__setattr__(bound, "_pairs", pairs)
+        margins = np.array([o.margin for o in rows])
+        scales = np.array([1.0 / o.tolerance for o in rows])
+        object.__setattr__(bound, "_margins", margins)
+        object.__setattr__(bound, "_scales", scales)
+        object.__setattr__(bound, "_margins3", np.tile(margins, 3))
+        object.__setattr__(bound, "_scales3", np.tile(scales, 3))
         return bound
 
     def at_time(self, t: float) -> ClearanceConstraint:
@@ -271,8 +358,8 @@ class ClearanceConstraint:
         object.__setattr__(copy, "time", option_number(t, "time"))
         return copy
 
-    def _bound(self, kin: Kinematics) -> LinkSet:
-        if self._links is None or self._human is None:
+    def _bound(self, kin: Kinematics) -> LinkPairs:
+        if self._pairs is None or self._human is None:
             raise PostureError(
                 "this clearance constraint is not bound to a human: call .bind(human)"
             )
@@ -281,66 +368,89 @@ class ClearanceConstraint:
                 f"the clearance constraint is bound to human '{self._human.name}' but was "
                 f"evaluated with the kinematics of human '{kin.human.name}'"
             )
-        return self._links
+        return self._pairs
 
     @property
     def labels(self) -> tuple[str, ...]:
         """``"<obstacle>[<primitive>]:<link>"`` of each row."""
-        if self._links is None:
+        if self._links is None or self._pairs is None:
             raise PostureError("bind the clearance constraint first")
-        out = []
-        for obstacle, protected in zip(self.obstacles, self._protected, strict=True):  # type: ignore[arg-type]
-            for i in protected:
-                for p in range(len(obstacle.primitives)):
-                    out.append(f"{obstacle.name}[{p}]:{self._links.links[i].name}")
-        return tuple(out)
+        return tuple(
+            f"{self.obstacles[o].name}[{p}]:{self._links.links[i].name}"  # type: ignore[index]
+            for o, i, p in self._pairs.rows
+        )
 
     @property
     def count(self) -> int:
         """Number of rows."""
-        return len(self.labels)
+        if self._pairs is None:
+            raise PostureError("bind the clearance constraint first")
+        return len(self._pairs)
+
+    @property
+    def tolerances(self) -> np.ndarray:
+        """Tolerance [m] of each row, (c,)."""
+        return 1.0 / self._scales
+
+    def pair_distances(self, kin: Kinematics) -> PairDistances:
+        """The rows' distances, gradients and closest points at the posture of ``kin``."""
+        return self._bound(kin).evaluate(kin, self.time)
 
     def distances(self, kin: Kinematics) -> np.ndarray:
         """Distance d of each row [m], (c,)."""
-        return np.array([f.distance for f in self._all(kin)])
+        return self.pair_distances(kin).distance
 
     def _all(self, kin: Kinematics) -> list[LinkDistance]:
-        link_set = self._bound(kin)
+        """Every row as a :class:`LinkDistance`, pair by pair (closest points, features)."""
+        self._bound(kin)
+        link_set = self._links
+        assert link_set is not None  # bound
         out: list[LinkDistance] = []
         for obstacle, protected in zip(self.obstacles, self._protected, strict=True):  # type: ignore[arg-type]
             out.extend(link_set.distances(kin, obstacle, self.time, None, protected))
         return out
 
+    def evaluate(
+        self,
+        kin: Kinematics,
+        ends: bool = False,
+        columns: np.ndarray | None = None,
+    ) -> ClearanceState:
+        """Constraint values, Jacobian and pair data in one pass (for solvers).
+
+        Args:
+            kin: Kinematics of the posture.
+            ends: Append the implied rows of the links' end points (c more for the m1s,
+                c more for the m2s; :meth:`posture.obstacles.links.LinkPairs.evaluate`).
+            columns: Keep only these columns of q in the Jacobians (increasing order).
+        """
+        pairs = self._bound(kin).evaluate(kin, self.time, ends, columns)
+        scale, margins = (self._scales3, self._margins3) if ends else (self._scales, self._margins)
+        g = scale * (margins - pairs.distance)
+        return ClearanceState(g, -scale[:, None] * pairs.gradient, pairs)
+
     def constraints(self, kin: Kinematics) -> tuple[np.ndarray, np.ndarray]:
         """Clearance constraints g(q) <= 0 and their Jacobian, (c,) and (c, nv)."""
-        found = self._all(kin)
-        nv = kin.human.model.nv
-        if not found:
-            return np.zeros(0), np.zeros((0, nv))
-        scales = []
-        margins = []
-        for obstacle, protected in zip(self.obstacles, self._protected, strict=True):  # type: ignore[arg-type]
-            rows = len(protected) * len(obstacle.primitives)
-            scales += [1.0 / obstacle.tolerance] * rows
-            margins += [obstacle.margin] * rows
-        scale = np.array(scales)
-        d = np.array([f.distance for f in found])
-        g = scale * (np.array(margins) - d)
-        jac = -scale[:, None] * np.array([f.gradient for f in found]).reshape(len(found), nv)
-        return g, jac
+        state = self.evaluate(kin)
+        return state.g, state.jacobian
+
+    def curvature(self, state: ClearanceState, weights: np.ndarray) -> np.ndarray:
+        """sum_i w_i d2 g_i / dq dq with each row's closest point and normal held, (n, n).
+
+        See :meth:`posture.obstacles.links.PairDistances.curvature`; g = (margin - d) /
+        tolerance turns the distances' curvature by -1 / tolerance. n: the columns of
+        ``state``.
+
+        Args:
+            state: :meth:`evaluate` at a posture.
+            weights: Weight of each of the first k rows of ``state``, (k,).
+        """
+        weights = np.asarray(weights, dtype=float)
+        return state.pairs.curvature(-weights * self._scales3[: weights.size])
 
     def satisfied(self, kin: Kinematics, slack: float = 1e-9) -> bool:
         """Whether every protected link keeps its margin (to ``slack`` [m])."""
-        return all(
-            f.distance >= o.margin - slack
-            for o, f in zip(self._row_obstacles(), self._all(kin), strict=True)
-        )
-
-    def _row_obstacles(self) -> list[Obstacle]:
-        out = []
-        for obstacle, protected in zip(self.obstacles, self._protected, strict=True):  # type: ignore[arg-type]
-            out += [obstacle] * (len(protected) * len(obstacle.primitives))
-        return out
+        return bool(np.all(self.distances(kin) >= self._margins - slack))
 
 
 def _copy(obj: Any) -> Any:

@@ -1168,3 +1168,335 @@ def _exponent(value: Any) -> int:
     if float(value) != int(value) or int(value) < 1:
         raise InvalidInput(f"n: expected an integer >= 1, got {value!r}")
     return int(value)
+
+
+# Batched segment queries ------------------------------------------------------------------
+#
+# A posture solve asks for the distances of every protected link to every primitive at each
+# evaluation, tens of (link, primitive) pairs a few hundred times. One Python
+# segment_distance costs ~40 us (the box's exact search alone ~15 us); the same arithmetic
+# compiled by numba costs well under a microsecond, so the solvers query all pairs at once
+# (:func:`segment_distance_rows`). The kernels below are line-for-line ports of the Python
+# methods above (the same cases, candidates and tie-breaking), checked against them in
+# the tests; primitives without a kernel (cylinder, cone, envelopes) are answered by their
+# Python methods row by row.
+
+try:
+    import numba
+except ImportError:  # pragma: no cover - numba is a dependency; Python rows otherwise
+    numba = None
+
+#: Kernel code of the primitive kinds the compiled rows cover.
+_KERNEL_KINDS = {"point": 0, "sphere": 1, "half_space": 2, "plane": 3, "box": 4}
+#: Feature names by the kernels' feature code.
+_FEATURES = ("point", "surface", "face", "edge", "vertex", "inside")
+
+
+def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
+    if numba is None:  # pragma: no cover
+        return fn
+    return numba.njit(cache=True, fastmath=False, error_model="numpy")(fn)
+
+
+@_jit
+def _box_lambda_kernel(a, d, h):  # noqa: ANN001, ANN202
+    """:func:`_box_segment_lambda` compiled: a, d = b - a, h (3,) in the box frame."""
+    # _segment_misses_box
+    enter, leave = 0.0, 1.0
+    misses = False
+    for i in range(3):
+        if abs(d[i]) < 1e-15:
+            if abs(a[i]) > h[i]:
+                misses = True
+                break
+            continue
+        t1, t2 = (-h[i] - a[i]) / d[i], (h[i] - a[i]) / d[i]
+        if t1 > t2:
+            t1, t2 = t2, t1
+        enter, leave = max(enter, t1), min(leave, t2)
+        if enter > leave:
+            misses = True
+            break
+    if misses:
+        # _box_segment_outside
+        cuts = np.empty(8)
+        cuts[0], cuts[1] = 0.0, 1.0
+        nc = 2
+        for i in range(3):
+            if abs(d[i]) > 1e-15:
+                for c in (-h[i], h[i]):
+                    t = (c - a[i]) / d[i]
+                    if 0.0 < t < 1.0:
+                        cuts[nc] = t
+                        nc += 1
+        cuts = np.sort(cuts[:nc])
+        best_t, best_q = 0.0, math.inf
+        for j in range(nc - 1):
+            lo, hi_t = cuts[j], cuts[j + 1]
+            mid = 0.5 * (lo + hi_t)
+            num = 0.0
+            den = 0.0
+            for i in range(3):
+                p = a[i] + mid * d[i]
+                if p > h[i]:
+                    num += (a[i] - h[i]) * d[i]
+                elif p < -h[i]:
+                    num += (a[i] + h[i]) * d[i]
+                else:
+                    continue
+                den += d[i] * d[i]
+            t = min(hi_t, max(lo, -num / den)) if den > 0.0 else lo
+            q = 0.0
+            for i in range(3):
+                excess = abs(a[i] + t * d[i]) - h[i]
+                if excess > 0.0:
+                    q += excess * excess
+            if q < best_q:
+                best_t, best_q = t, q
+        return best_t
+    # _box_segment_general
+    if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < 1e-24:
+        return 0.0
+    cands = np.empty(23)
+    cands[0], cands[1] = 0.0, 1.0
+    nc = 2
+    for i in range(3):
+        if abs(d[i]) > 1e-15:
+            for c in (-h[i], 0.0, h[i]):
+                cands[nc] = (c - a[i]) / d[i]
+                nc += 1
+    for i in range(3):
+        for j in range(i + 1, 3):
+            for si in (-1.0, 1.0):
+                for sj in (-1.0, 1.0):
+                    den = si * d[i] - sj * d[j]
+                    if abs(den) > 1e-15:
+                        cands[nc] = (h[i] - h[j] - si * a[i] + sj * a[j]) / den
+                        nc += 1
+    srt = np.sort(np.minimum(np.maximum(cands[:nc], 0.0), 1.0))
+    lam = np.empty(2 * nc)
+    m = 0
+    for j in range(nc):
+        if m == 0 or srt[j] != lam[m - 1]:
+            lam[m] = srt[j]
+            m += 1
+    total = m
+    for j in range(m - 1):
+        lo, hi = lam[j], lam[j + 1]
+        mid = 0.5 * (lo + hi)
+        num = 0.0
+        den = 0.0
+        for i in range(3):
+            p = a[i] + mid * d[i]
+            if abs(p) > h[i]:
+                sign = 1.0 if p >= 0.0 else -1.0
+                num += (sign * a[i] - h[i]) * sign * d[i]
+                den += d[i] * d[i]
+        star = -num / den if den > 0.0 else lo
+        lam[total] = min(max(star, lo), hi)
+        total += 1
+    best, best_sd = 0, math.inf
+    for j in range(total):
+        outside = 0.0
+        top = -math.inf
+        for i in range(3):
+            q = abs(a[i] + lam[j] * d[i]) - h[i]
+            if q > 0.0:
+                outside += q * q
+            top = max(top, q)
+        sd = math.sqrt(outside) + min(top, 0.0)
+        if sd < best_sd:
+            best, best_sd = j, sd
+    return lam[best]
+
+
+@_jit
+def _segment_rows_kernel(kind, param, rot, origin, m1, m2, lam, rho, normal, feature):  # noqa: ANN001, ANN202, E501
+    """Closest points of world segments m1 m2 to primitives placed by (rot, origin).
+
+    Per row: ``lam`` of the segment's closest point m, the signed distance ``rho`` of m
+    (no capsule radius), the outward unit normal (the gradient of rho at m, world) and
+    the feature code (:data:`_FEATURES`). The Python methods' cases, one for one, in
+    the primitive's frame: a = R^T (m1 - o), b = R^T (m2 - o).
+    """
+    count = kind.shape[0]
+    a = np.empty((count, 3))
+    b = np.empty((count, 3))
+    for r in range(count):
+        for i in range(3):
+            sa = 0.0
+            sb = 0.0
+            for j in range(3):
+                sa += rot[r, j, i] * (m1[r, j] - origin[r, j])
+                sb += rot[r, j, i] * (m2[r, j] - origin[r, j])
+            a[r, i] = sa
+            b[r, i] = sb
+    d = np.empty(3)
+    p = np.empty(3)
+    n = np.empty(3)
+    for r in range(count):
+        for i in range(3):
+            d[i] = b[r, i] - a[r, i]
+        k = kind[r]
+        if k <= 1:  # point, sphere: eq. A1-1 from the origin
+            l2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+            t = 0.0
+            if l2 >= 1e-24:
+                t = -(a[r, 0] * d[0] + a[r, 1] * d[1] + a[r, 2] * d[2]) / l2
+                t = min(1.0, max(0.0, t))
+        elif k == 2:  # half-space z <= 0
+            if abs(a[r, 2] - b[r, 2]) < 1e-15:
+                t = 0.5
+            else:
+                t = 0.0 if a[r, 2] < b[r, 2] else 1.0
+        elif k == 3:  # two-sided plane z = 0
+            if a[r, 2] * b[r, 2] <= 0.0 and abs(a[r, 2] - b[r, 2]) > 1e-15:
+                t = a[r, 2] / (a[r, 2] - b[r, 2])
+            elif abs(abs(a[r, 2]) - abs(b[r, 2])) < 1e-15:
+                t = 0.5
+            else:
+                t = 0.0 if abs(a[r, 2]) < abs(b[r, 2]) else 1.0
+        else:  # box
+            t = _box_lambda_kernel(a[r], d, param[r])
+        lam[r] = t
+        for i in range(3):
+            p[i] = a[r, i] + t * d[i]
+            n[i] = 0.0
+        if k <= 1:
+            norm = math.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+            if norm < 1e-15:
+                n[0] = 1.0
+            else:
+                for i in range(3):
+                    n[i] = p[i] / norm
+            rho[r] = norm if k == 0 else norm - param[r, 0]
+            feature[r] = 0 if k == 0 else 1
+        elif k == 2:
+            rho[r] = p[2]
+            n[2] = 1.0
+            feature[r] = 2
+        elif k == 3:
+            rho[r] = abs(p[2])
+            n[2] = 1.0 if p[2] >= 0.0 else -1.0
+            feature[r] = 2
+        else:
+            h = param[r]
+            outside = 0
+            top, kk = -math.inf, 0
+            for i in range(3):
+                q = abs(p[i]) - h[i]
+                if q > 0.0:
+                    outside += 1
+                if q > top:
+                    top, kk = q, i
+            if outside:
+                v0 = p[0] - min(max(p[0], -h[0]), h[0])
+                v1 = p[1] - min(max(p[1], -h[1]), h[1])
+                v2 = p[2] - min(max(p[2], -h[2]), h[2])
+                norm = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+                if norm < 1e-15:
+                    n[0] = 1.0
+                else:
+                    n[0], n[1], n[2] = v0 / norm, v1 / norm, v2 / norm
+                rho[r] = norm
+                feature[r] = 1 + outside
+            else:
+                n[kk] = 1.0 if p[kk] >= 0.0 else -1.0
+                rho[r] = top
+                feature[r] = 5
+        if k == 3 and rho[r] <= 1e-15:
+            # A two-sided plane crossed by the link pushes it to its start's side
+            # (Plane.segment_distance).
+            n[0], n[1], n[2] = 0.0, 0.0, (1.0 if a[r, 2] >= 0.0 else -1.0)
+        for i in range(3):
+            normal[r, i] = rot[r, i, 0] * n[0] + rot[r, i, 1] * n[1] + rot[r, i, 2] * n[2]
+
+
+def kernel_code(primitive: Primitive) -> int:
+    """Code of the compiled kernel that answers ``primitive``'s segment queries, or -1.
+
+    Exact types only: a subclass may change the geometry.
+    """
+    if numba is None:  # pragma: no cover
+        return -1
+    kind = type(primitive).kind
+    if type(primitive) is not PRIMITIVE_KINDS.get(kind):
+        return -1
+    return _KERNEL_KINDS.get(kind, -1)
+
+
+def kernel_parameters(primitive: Primitive) -> np.ndarray:
+    """The kernel's size parameters of a primitive, (3,): half extents or (radius, 0, 0)."""
+    if isinstance(primitive, Box):
+        return np.array(primitive.half_extents, dtype=float)
+    if isinstance(primitive, Sphere):
+        return np.array([primitive.radius, 0.0, 0.0])
+    return np.zeros(3)
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentRows:
+    """Distances of many segments (capsules) to many placed primitives at once.
+
+    Attributes:
+        distance: Signed capsule clearance of each row [m], (P,).
+        lam: Lambda of each row's closest link point, (P,).
+        normal: Outward unit normal at each row's closest point, world, (P, 3).
+        feature_code: Index in :data:`_FEATURES` of each row's case, (P,).
+        grad_start: d distance / d m1, (P, 3): (1 - lambda) normal.
+        grad_end: d distance / d m2, (P, 3): lambda normal.
+    """
+
+    distance: np.ndarray
+    lam: np.ndarray
+    normal: np.ndarray
+    feature_code: np.ndarray
+    grad_start: np.ndarray
+    grad_end: np.ndarray
+
+    @property
+    def feature(self) -> tuple[str, ...]:
+        """Case of Appendices I-III of each row (see :class:`PointDistance`)."""
+        return tuple(_FEATURES[c] for c in self.feature_code)
+
+
+def segment_distance_rows(
+    codes: np.ndarray,
+    parameters: np.ndarray,
+    rotations: np.ndarray,
+    origins: np.ndarray,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    radii: np.ndarray,
+) -> SegmentRows:
+    """Capsule distances of P (segment, primitive) rows in one compiled call.
+
+    Row r asks for the distance of the capsule starts[r] ends[r] of radius radii[r] to a
+    primitive of kernel code codes[r] (:func:`kernel_code`, >= 0) and size
+    parameters[r] (:func:`kernel_parameters`) placed in the world by (rotations[r],
+    origins[r]): the product of its obstacle's and its own pose. The results equal
+    :meth:`Primitive.segment_distance`'s to rounding.
+
+    Args:
+        codes: Kernel code of each row, (P,) int64, every one >= 0.
+        parameters: Size parameters of each row, (P, 3).
+        rotations: World axes of each row's primitive frame, (P, 3, 3).
+        origins: World origin of each row's primitive frame, (P, 3) [m].
+        starts: m1 of each row, world, (P, 3) [m].
+        ends: m2 of each row, world, (P, 3) [m].
+        radii: Capsule radius of each row, (P,) [m].
+
+    Returns:
+        The :class:`SegmentRows`.
+    """
+    count = codes.shape[0]
+    lam = np.empty(count)
+    rho = np.empty(count)
+    normal = np.empty((count, 3))
+    code = np.empty(count, dtype=np.int64)
+    _segment_rows_kernel(
+        codes, parameters, rotations, origins, starts, ends, lam, rho, normal, code
+    )
+    return SegmentRows(
+        rho - radii, lam, normal, code, (1.0 - lam)[:, None] * normal, lam[:, None] * normal
+    )

@@ -18,26 +18,41 @@ Two constraint forms are used:
 
   an equality e(q) = 0 with a vector multiplier; its Gauss-Newton curvature is well
   conditioned at any distance from the target.
-- *Normalised inequalities* g(q) <= 0 (``Goal.constraints``) for angular goals, with the
-  term (max(0, lambda + mu g)^2 - lambda^2) / (2 mu).
+- *Normalised inequalities* g(q) <= 0 (``Goal.constraints``) for angular goals and the
+  obstacles' clearances, with the term (max(0, lambda + mu g)^2 - lambda^2) / (2 mu).
 
-Inner solves start from the inverse of a Gauss-Newton/diagonal Hessian of the merit function
-(Step 0 of the paper lets H_0 be any positive definite matrix), so BFGS starts with the right
-curvature instead of learning it.
+Two inner minimisers:
+
+- the paper's variable-metric projection method (:func:`solve_with_multipliers`), whose
+  solves start from the inverse of a Gauss-Newton/diagonal Hessian of the merit function
+  (Step 0 of the paper lets H_0 be any positive definite matrix), so BFGS starts with the
+  right curvature instead of learning it; any linear joint constraints;
+- a Newton metric (:func:`solve_with_multipliers_newton`, joint limits only): the merit's
+  Hessian (:class:`NewtonMerit`) and, with inequality rows, steps that minimise the
+  merit's model with the rows linearised (:meth:`NewtonMerit.direction`), so that a step
+  stops at the obstacle a row will meet instead of running through it. The schedule is the
+  fused solver's (:mod:`posture.solvers.compiled`): inexact early subproblems, least-squares
+  multipliers near feasibility, exact ball Hessians near the target. Measured on the four
+  obstacle catalogue tasks: 95-122 iterations instead of 165-2130 (see
+  ``benchmarks/obstacle_solves.py``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from posture.goals import Goal, LineGoal, PlaneGoal, PositionGoal, RegionGoal
+from posture.obstacles.links import add_point_curvature
+from posture.solvers.compiled import NewtonResult
 from posture.solvers.projection import (
     LinearConstraints,
     ProjectionOptions,
     ProjectionResult,
     minimize_projection,
+    solve_qp,
 )
 from posture.solvers.reduced import ReducedProblem
 
@@ -426,3 +441,712 @@ def solve_with_multipliers(
         evaluations=merit.evaluations,
         violation=best_violation,
     )
+
+
+# ------------------------------------------------------------------------------------------
+# The Newton metric: projected Newton inner solves on the same merit function
+# ------------------------------------------------------------------------------------------
+
+
+#: Default step bound of the Newton-metric inner solves [rad or m].
+MAX_STEP = 0.3
+#: A solve that stalls this close to feasibility (largest violation / tolerance) is
+#: finished by :func:`_restore`.
+RESTORE_WITHIN = 1.1
+
+
+class NewtonMerit:
+    r"""The augmented Lagrangian of :class:`MeritFunction` with its Hessian, in one pass.
+
+    ``merit(x, hessian)`` returns (f, gradient (n,), Hessian (n, n) or None); with
+    ``lower``, ``upper`` and ``evaluations`` it is what :func:`projected_newton` (and
+    :func:`posture.solvers.compiled.projected_newton`) minimise. The parts of the Hessian:
+
+    - cost terms: their diagonal curvature, or the full matrix of those that give one
+      (``hessian(kin)``, e.g. the FIRAS term's);
+    - soft goals: 2 w (J^T J + sum_i r_i d2 r_i) where the goal provides the second-order
+      part, else the Gauss-Newton 2 w J^T J;
+    - ball residuals: mu De^T De, plus within ``exact_within`` tolerances of the target
+      the ball map's curvature and the multiplier-weighted point curvature (as
+      :meth:`MeritFunction.hessian`); Gauss-Newton beyond, where the second-order terms
+      make the Hessian indefinite (the fused solver's rule,
+      :data:`posture.solvers.compiled.EXACT_WITHIN`);
+    - normalised inequalities g <= 0 with t = max(0, lambda + mu g): mu dg^T dg on the
+      rows with t > 0 plus t times a Hessian of g itself: 2 s J^T J for a direction goal
+      (g = s ||r||^2 - 1, its Gauss-Newton part), dg^T dg / (2 (g + 1)) (that part along
+      dg) for the other squared forms, and for clearance rows the kinematic curvature of
+      the distance with the closest point and normal held
+      (:meth:`posture.obstacles.ClearanceConstraint.curvature`).
+
+    The inner step is :meth:`direction`, which sees the inequality rows through their
+    linearisations (and a link's two end points beside its closest point).
+
+    Args:
+        problem: The reduced task.
+        shrink: Ball radius as a fraction of each metric goal's tolerance.
+        exact_within: Exact ball Hessian within this many tolerances of the target.
+    """
+
+    #: Largest joint change of one step [rad or m] (:func:`projected_newton`): with
+    #: obstacles the path matters (which side of a board the arm ends on), and the
+    #: linearised clearances hold over short steps only (measured on the four obstacle
+    #: catalogue tasks: 0.3 rad takes the fewest evaluations of 0.1 - 1 rad and none).
+    max_step: float = MAX_STEP
+
+    def __init__(self, problem: ReducedProblem, shrink: float, exact_within: float = 50.0):
+        from posture.goals import DirectionGoal
+
+        task = problem.task
+        self.problem = problem
+        self.task = task
+        self.idx = problem.active
+        self.lower, self.upper = problem.lower, problem.upper
+        self.ball = [g for g in task.hard_goals if isinstance(g, _METRIC_GOALS)]
+        self.angular = [g for g in task.hard_goals if not isinstance(g, _METRIC_GOALS)]
+        self._direction = [isinstance(g, DirectionGoal) for g in self.angular]
+        self.clearance = task.clearance
+        self.radius = [shrink * g.tolerance for g in self.ball]
+        self.exact_within = [exact_within * g.tolerance for g in self.ball]
+        self.lam_ball: list[np.ndarray | None] = [None for _ in self.ball]
+        self.mu_ball = 0.0
+        self.lam_ang = np.zeros(0)
+        self.mu_ang = 0.0
+        self.soft = [g for g in task.soft_goals if g.weight]
+        self.costs = [t for t in task.bound_costs if t.weight]
+        self.evaluations = 0
+        self._q = problem.full(problem.start(task.initial))
+        self._model: tuple | None = None
+        #: Whether the step's model sees the links' end points beside their closest
+        #: points (:meth:`direction`).
+        self.ends = True
+
+    # Support -----------------------------------------------------------------------------
+
+    def kinematics(self, x: np.ndarray):  # noqa: ANN201
+        """Kinematics at variables x."""
+        q = self._q
+        q[self.idx] = x
+        return self.task.kinematics(q.copy())
+
+    def newton_ready(self) -> bool:
+        """Whether every weighted cost term gives curvature (else the metric misses it)."""
+        kin = self.kinematics(self.problem.start(self.task.initial))
+        for term in self.costs:
+            if getattr(term, "hessian", None) is None and term.curvature(kin) is None:
+                return False
+        return True
+
+    @property
+    def has_rows(self) -> bool:
+        """Whether there are inequality rows (angular hard goals or clearances)."""
+        return bool(self.angular) or self.clearance is not None
+
+    def _inequalities(self, kin, ends: bool = False):  # noqa: ANN001, ANN202
+        """Rows g (c,) and dg over x (c, n), the clearance state, and the end-point rows.
+
+        With ``ends``, also the clearance rows of the links' end points: (g, dg) of the
+        m1 rows and of the m2 rows, each (k,) and (k, n) for the k clearance rows.
+        """
+        idx = self.idx
+        values, rows = [], []
+        for goal in self.angular:
+            g, jac = goal.constraints(kin)
+            values.append(g)
+            rows.append(jac[:, idx])
+        state, extra = None, None
+        if self.clearance is not None:
+            state = self.clearance.evaluate(kin, ends=ends, columns=idx)
+            k = self.clearance.count
+            g = state.g
+            values.append(g[:k])
+            rows.append(state.jacobian[:k])
+            if ends:
+                extra = (
+                    (g[k : 2 * k], state.jacobian[k : 2 * k]),
+                    (g[2 * k :], state.jacobian[2 * k :]),
+                )
+        if not values:
+            return np.zeros(0), np.zeros((0, idx.size)), state, extra
+        return np.concatenate(values), np.vstack(rows), state, extra
+
+    # The merit function --------------------------------------------------------------------
+
+    def __call__(self, x: np.ndarray, hessian: bool = False):  # noqa: ANN204
+        """Merit value, gradient (n,) and, with ``hessian``, the Hessian (n, n)."""
+        self.evaluations += 1
+        kin = self.kinematics(x)
+        idx = self.idx
+        n = idx.size
+        f = 0.0
+        grad_full = np.zeros(self.task.human.nq)
+        h = np.zeros((n, n)) if hessian else None
+        diag = np.zeros(n)
+        for goal in self.soft:
+            r, jac_full = goal.residual(kin), goal.jacobian(kin)
+            f += goal.weight * float(r @ r)
+            grad_full += 2.0 * goal.weight * (jac_full.T @ r)
+            if h is not None:
+                jac = jac_full[:, idx]
+                h += 2.0 * goal.weight * (jac.T @ jac)
+                self._add_second(goal, kin, 2.0 * goal.weight * r, h)
+        for term in self.costs:
+            v, g_term = term.value_and_gradient(kin)
+            f += term.weight * v
+            grad_full += term.weight * g_term
+            if h is not None:
+                full = getattr(term, "hessian", None)
+                if full is not None:
+                    h += term.weight * full(kin)[np.ix_(idx, idx)]
+                else:
+                    curv = term.curvature(kin)
+                    if curv is not None:
+                        diag += term.weight * curv[idx]
+        grad = grad_full[idx]
+        mu = self.mu_ball
+        for k, goal in enumerate(self.ball):
+            r = goal.residual(kin)
+            jac = goal.jacobian(kin)[:, idx]
+            norm = math.sqrt(float(r @ r))
+            radius = self.radius[k]
+            if norm <= radius:
+                if h is not None:
+                    h += mu * (jac.T @ jac)
+                continue
+            lam = self.lam_ball[k]
+            if lam is None:
+                lam = np.zeros_like(r)
+            u = r / norm
+            s = radius / norm
+            e = r * (1.0 - s)
+            de = (1.0 - s) * jac + s * np.outer(u, u @ jac)
+            w = lam + mu * e
+            f += float(lam @ e) + 0.5 * mu * float(e @ e)
+            grad += de.T @ w
+            if h is not None:
+                h += mu * (de.T @ de)
+                if norm < self.exact_within[k]:
+                    uw = float(u @ w)
+                    pw = w - u * uw
+                    ball = (radius / norm**2) * (
+                        uw * (np.eye(u.size) - np.outer(u, u)) + np.outer(pw, u) + np.outer(u, pw)
+                    )
+                    h += jac.T @ ball @ jac
+                    self._add_second(goal, kin, w - s * pw, h)
+        if h is not None:
+            h[np.diag_indices(n)] += diag
+        self._model = None
+        if not self.has_rows:
+            return f, grad, h
+        g, dg, state, extra = self._inequalities(kin, ends=h is not None and self.ends)
+        lam_a = self.lam_ang if self.lam_ang.size else np.zeros_like(g)
+        t = np.maximum(0.0, lam_a + self.mu_ang * g)
+        f += float(t @ t - lam_a @ lam_a) / (2.0 * self.mu_ang)
+        if h is not None:
+            self._inequality_curvature(kin, g, dg, t, state, h)
+            # The smooth part of the model and its rows, for direction().
+            self._model = (h.copy(), grad.copy(), g, dg, extra, lam_a, self.mu_ang, x.copy())
+            act = t > 0.0
+            if act.any():
+                rows = dg[act]
+                h += self.mu_ang * (rows.T @ rows)
+        grad += dg.T @ t
+        return f, grad, h
+
+    def _add_second(self, goal: Goal, kin, v: np.ndarray, h: np.ndarray) -> None:  # noqa: ANN001
+        """H += sum_i v_i d2 r_i / dx dx of a goal's residual, where the goal gives it."""
+        if type(goal) is PositionGoal:
+            # Kinematics.point_hessian_dot on the variables' columns only, compiled.
+            jac = np.ascontiguousarray(kin.jacobian(goal.frame)[:, self.idx])
+            add_point_curvature(jac, float(v[0]), float(v[1]), float(v[2]), h)
+            return
+        second = goal.hessian_dot(kin, v)
+        if second is not None:
+            h += second[np.ix_(self.idx, self.idx)]
+
+    def _inequality_curvature(self, kin, g, dg, t, state, h) -> None:  # noqa: ANN001
+        """Add sum_i t_i (a Hessian of g_i) to h (class docstring)."""
+        idx = self.idx
+        row = 0
+        for goal, direction in zip(self.angular, self._direction, strict=True):
+            count = 1 if direction else goal.constraints(kin)[0].size
+            for i in range(row, row + count):
+                if t[i] <= 0.0:
+                    continue
+                if direction:
+                    r = goal.residual(kin)
+                    jac = goal.jacobian(kin)[:, idx]
+                    scale = (g[i] + 1.0) / max(float(r @ r), 1e-300)
+                    h += t[i] * 2.0 * scale * (jac.T @ jac)
+                else:
+                    h += t[i] * np.outer(dg[i], dg[i]) / (2.0 * max(g[i] + 1.0, 1e-12))
+            row += count
+        if state is not None:
+            weights = t[row:]
+            if np.any(weights > 0.0):
+                h += self.clearance.curvature(state, weights)
+
+    def direction(self, h: np.ndarray, g: np.ndarray, free: np.ndarray) -> np.ndarray:
+        r"""The inner step, (n,), from the last Hessian evaluation.
+
+        With inequality rows the merit is only piecewise twice differentiable: a row whose
+        t = lambda + mu g is zero at x has no curvature there, so a plain Newton step runs
+        straight through an obstacle that the row would stop one step later, and the line
+        search then cuts the step to a few per cent (measured on ``reach_into_box``: 100
+        iterations of 4-5 evaluations each). Instead the step minimises the merit's model
+        with every row linearised, over the joint limits and a step bound (``max_step``),
+
+        .. math::
+
+            \min_s\; g_0^T s + \tfrac12 s^T H_0 s
+                 + \frac{1}{2\mu} \sum_i \max(0, \lambda_i + \mu \max_k (c_{ik} + a_{ik}^T s))^2
+
+        (H_0, g_0: the smooth part's Hessian, its eigenvalues lifted positive, and
+        gradient). A clearance row's pieces k are the linearisations at the link's
+        closest point and at its two end points: the link's distance is the smallest of
+        its points', so a link lying along a face, whose closest point jumps between its
+        ends, is modelled by both (at s = 0 the closest point's piece is the largest, so
+        the model has the merit's gradient, and its minimiser is a descent direction).
+        With a slack z_i >= max(0, lambda_i / mu + c_ik + a_ik^T s) per row it is a small
+        strictly convex QP (:func:`posture.solvers.projection.solve_qp`); pieces that
+        cannot reach zero within the step bound are left out.
+
+        Args:
+            h: Hessian of the merit at x (n, n) (used when there are no rows).
+            g: Gradient at x (n,).
+            free: The joints no bound holds (n,) bool (used when there are no rows).
+        """
+        model = self._model
+        if model is None:
+            return _newton_step(h, g, free)
+        h0, g0, c, a, extra, lam, mu, x = model
+        n = g0.size
+        cap = self.max_step
+        lo = np.maximum(self.lower - x, -cap)
+        hi = np.minimum(self.upper - x, cap)
+        # Pieces (rows, k): the row itself, then the end points of clearance rows.
+        if extra is None:
+            cs, as_ = c[:, None], a[:, None, :]
+        else:
+            first = c.size - extra[0][0].size
+            cs = np.repeat(c[:, None], 3, axis=1)
+            as_ = np.repeat(a[:, None, :], 3, axis=1)
+            for k, (ce, ae) in enumerate(extra, start=1):
+                cs[first:, k] = ce
+                as_[first:, k] = ae
+        shift = cs + (lam / mu)[:, None]
+        near = shift + np.abs(as_) @ np.maximum(hi, -lo) > 0.0
+        rows = np.flatnonzero(near.any(axis=1))
+        count = rows.size
+        pieces = np.argwhere(near[rows])  # (j, k): row rows[j], piece k
+        m = pieces.shape[0]
+        # Variables (s, z); constraints: pieces, z >= 0, lo <= s <= hi.
+        cons = np.zeros((m + count + 2 * n, n + count))
+        bound = np.empty(m + count + 2 * n)
+        cons[:m, :n] = as_[rows[pieces[:, 0]], pieces[:, 1]]
+        cons[np.arange(m), n + pieces[:, 0]] = -1.0
+        bound[:m] = -shift[rows[pieces[:, 0]], pieces[:, 1]]
+        cons[m + np.arange(count), n + np.arange(count)] = -1.0
+        bound[m : m + count] = 0.0
+        eye = np.eye(n)
+        cons[m + count : m + count + n, :n] = eye
+        bound[m + count : m + count + n] = hi
+        cons[m + count + n :, :n] = -eye
+        bound[m + count + n :] = -lo
+        hinv = np.zeros((n + count, n + count))
+        hinv[:n, :n] = _lifted_inverse(h0)
+        hinv[n:, n:] = np.eye(count) / mu
+        y = solve_qp(hinv, np.concatenate([g0, np.zeros(count)]), cons, bound)
+        if y is None:  # pragma: no cover - a rounding breakdown of the QP
+            return _newton_step(h, g, free)
+        return y[:n]
+
+    # Feasibility --------------------------------------------------------------------------
+
+    def violations(self, x: np.ndarray) -> tuple[list[np.ndarray], np.ndarray, float]:
+        """Ball residuals e, inequality values g and the worst error / tolerance at x."""
+        kin = self.kinematics(x)
+        balls = []
+        for goal, radius in zip(self.ball, self.radius, strict=True):
+            r = goal.residual(kin)
+            norm = math.sqrt(float(r @ r))
+            balls.append(r * max(0.0, 1.0 - radius / norm) if norm > 0.0 else r)
+        ang = self._inequalities(kin)[0] if self.has_rows else np.zeros(0)
+        worst = 0.0
+        for goal in self.task.hard_goals:
+            tol = goal.tolerances()
+            for key, err in goal.errors(kin).items():
+                worst = max(worst, err / tol[key])
+        if self.clearance is not None:
+            rows = ang[ang.size - self.clearance.count :]
+            slack = 1e-9 / self.clearance.tolerances
+            if np.any(rows > slack):
+                worst = max(worst, 1.0 + float(rows.max()))
+        return balls, ang, worst
+
+
+#: :func:`projected_newton` stops (``no_descent``) when the merit fell by less than
+#: STALL_DECREASE (1 + |f|) over the last STALL_WINDOW iterations.
+STALL_WINDOW = 10
+STALL_DECREASE = 1e-5
+#: Most merit evaluations of one line search of :func:`projected_newton`.
+LINE_SEARCH_TRIALS = 12
+#: :func:`solve_with_multipliers_newton` gives up (infeasible) when an inner solve stalls
+#: with a hard goal farther than this many tolerances (5 cm for a 0.1 mm reach).
+GIVE_UP = 500.0
+
+
+def _lift(h: np.ndarray) -> np.ndarray:
+    """H itself if positive definite, else with its eigenvalues lifted (see _inverse)."""
+    try:
+        np.linalg.cholesky(h)
+        return h
+    except np.linalg.LinAlgError:
+        vals, vecs = np.linalg.eigh(0.5 * (h + h.T))
+        floor = 1e-6 * max(float(np.abs(vals).max(initial=0.0)), 1.0)
+        return (vecs * np.maximum(np.abs(vals), floor)) @ vecs.T
+
+
+def _lifted_inverse(h: np.ndarray) -> np.ndarray:
+    """Inverse of h, its eigenvalues lifted positive where it is not positive definite."""
+    try:
+        low = np.linalg.cholesky(h)
+    except np.linalg.LinAlgError:
+        vals, vecs = np.linalg.eigh(0.5 * (h + h.T))
+        floor = 1e-6 * max(float(np.abs(vals).max(initial=0.0)), 1.0)
+        return (vecs / np.maximum(np.abs(vals), floor)) @ vecs.T
+    inv_low = np.linalg.inv(low)
+    return inv_low.T @ inv_low
+
+
+def _newton_step(h: np.ndarray, g: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """Newton step on the free joints, -Z (Z^T H Z)^-1 Z^T g, eigenvalues lifted positive."""
+    s = np.zeros_like(g)
+    if free.any():
+        s[free] = -np.linalg.solve(_lift(h[np.ix_(free, free)]), g[free])
+    return s
+
+
+def projected_newton(
+    merit,  # noqa: ANN001
+    x0: np.ndarray,
+    max_iterations: int = 100,
+    gtol: float = 1e-7,
+    delta1: float = 1e-4,
+) -> NewtonResult:
+    """Projected Newton on the bounds, :func:`posture.solvers.compiled.projected_newton`.
+
+    The same iteration (Bertsekas's eps-active bounds fixed, every other bound released,
+    the step taken along the projected arc with Armijo backtracking and quadratic
+    interpolation, Powell's delta1), with three changes for the generic merit: the
+    direction comes from ``merit.direction`` when the merit has one
+    (:meth:`NewtonMerit.direction`); steps are scaled to at most ``merit.max_step`` per
+    joint; and the solve stops (``no_descent``) when the merit fell by less than
+    :data:`STALL_DECREASE` (1 + |f|) over :data:`STALL_WINDOW` iterations, which happens
+    when the iterate creeps along a kink (a link pressed against an obstacle's edge).
+
+    Args:
+        merit: ``merit(x, hessian) -> (f, g, h)`` with ``lower``, ``upper``,
+            ``evaluations``.
+        x0: Start (n,); clipped to the bounds.
+        max_iterations: Most iterations.
+        gtol: Kuhn-Tucker tolerance on the projected gradient.
+        delta1: Sufficient-decrease constant.
+
+    Returns:
+        The final point and why the method stopped.
+    """
+    direction = getattr(merit, "direction", None)
+    lo, hi = merit.lower, merit.upper
+    x = np.clip(x0, lo, hi)
+    f, g, h = merit(x, hessian=True)
+    status = "max_iterations"
+    it = 0
+    history = [f]
+    while True:
+        pg = np.clip(x - g, lo, hi) - x
+        pgn = math.sqrt(float(pg @ pg))
+        if pgn <= gtol:
+            status = "kkt"
+            break
+        if it >= max_iterations:
+            break
+        eps = min(1e-3, pgn)
+        binding = ((x <= lo + eps) & (g > 0.0)) | ((x >= hi - eps) & (g < 0.0))
+        s = direction(h, g, ~binding) if direction is not None else _newton_step(h, g, ~binding)
+        cap = getattr(merit, "max_step", math.inf)
+        top = float(np.abs(s).max(initial=0.0))
+        if top > cap:
+            s *= cap / top
+        found = None
+        gamma = 1.0
+        slope = float(g @ s)
+        for trial in range(LINE_SEARCH_TRIALS):
+            xt = np.clip(x + gamma * s, lo, hi)
+            ft, gt, ht = merit(xt, hessian=trial == 0)
+            decrease = float(g @ (xt - x))
+            if decrease < 0.0 and ft <= f + delta1 * decrease:
+                found = (xt, ft, gt, ht)
+                break
+            # Quadratic model along the arc through f(0), its slope and f(gamma).
+            denom = 2.0 * (ft - f - slope * gamma)
+            trial_gamma = -slope * gamma * gamma / denom if denom > 0.0 else 0.5 * gamma
+            gamma = min(max(trial_gamma, 0.1 * gamma), 0.5 * gamma)
+            if gamma < 1e-12:
+                break
+        it += 1
+        if found is None:
+            status = "no_descent"
+            break
+        moved = float(np.abs(found[0] - x).max())
+        gained = f - found[1]
+        x, f, g, h = found
+        if h is None:
+            f, g, h = merit(x, hessian=True)
+        # Rounding-level progress: the projected gradient cannot get below gtol here.
+        if moved <= 1e-12 * (1.0 + float(np.abs(x).max())) or gained <= 1e-15 * (1.0 + abs(f)):
+            status = "kkt" if pgn <= 1e3 * gtol else "no_descent"
+            break
+        # Creeping along a kink of the merit: Newton's iterations either converge or move;
+        # these do neither.
+        history.append(f)
+        if len(history) > STALL_WINDOW and history[-STALL_WINDOW - 1] - f <= STALL_DECREASE * (
+            1.0 + abs(f)
+        ):
+            status = "no_descent"
+            break
+    return NewtonResult(x, f, g, status, it, merit.evaluations)
+
+
+def _estimate_newton_multipliers(merit: NewtonMerit, x: np.ndarray, cutoff: float) -> None:
+    """Least-squares multipliers at x: min |Z^T (grad f + De^T lam + dG^T nu)|, nu >= 0.
+
+    f is the objective without the hard terms; the ball rows enter with their residual
+    Jacobians, the inequality rows that hold (g >= -``cutoff``) with theirs, and Z keeps
+    the joints no bound holds (the fused solver's estimate, with inequalities). Negative
+    inequality multipliers are clipped to zero. At a Kuhn-Tucker point this is the
+    exact multiplier, so a warm start from a solved posture needs no penalty detour.
+    """
+    kin = merit.kinematics(x)
+    idx = merit.idx
+    _, grad = merit.problem.objective(x)
+    rows, sizes = [], []
+    for goal in merit.ball:
+        rows.append(goal.jacobian(kin)[:, idx])
+        sizes.append(goal.residual(kin).size)
+    g = None
+    if merit.angular or merit.clearance is not None:
+        g, dg, _, _ = merit._inequalities(kin)
+        near = g >= -cutoff
+        rows.append(dg[near])
+    if not rows:
+        return
+    a = np.vstack(rows)
+    held = ((x <= merit.lower) & (grad > 0.0)) | ((x >= merit.upper) & (grad < 0.0))
+    a[:, held] = 0.0
+    normal = a @ a.T + 1e-12 * np.eye(a.shape[0])
+    try:
+        np.linalg.cholesky(normal)
+    except np.linalg.LinAlgError:
+        return
+    sol = -np.linalg.solve(normal, a @ grad)
+    start = 0
+    for k, size in enumerate(sizes):
+        merit.lam_ball[k] = sol[start : start + size]
+        start += size
+    if g is not None:
+        lam = np.zeros(g.size)
+        lam[near] = np.maximum(sol[start:], 0.0)
+        merit.lam_ang = lam
+
+
+def _restore(merit: NewtonMerit, x: np.ndarray) -> tuple[np.ndarray, float]:
+    """Gauss-Newton projection of a nearly feasible x onto the hard constraints.
+
+    The method of multipliers approaches its constraints from the infeasible side; where
+    the merit is not smooth (a link along an obstacle's edge) the last micrometres can
+    stall the inner solves. Each step here is the smallest joint change (within the
+    limits) that satisfies the linearised constraints: the balls' tangent half-spaces at
+    95 % of the tolerance, the inequalities with a 1e-4 (in tolerances) margin. A few
+    micrometres' correction changes the objective by its multipliers times as much.
+
+    Returns:
+        The last point and its worst violation / tolerance (<= 1: feasible).
+    """
+    idx = merit.idx
+    worst = merit.violations(x)[2]
+    for _ in range(3):
+        if worst <= 1.0:
+            break
+        kin = merit.kinematics(x)
+        rows, bounds = [], []
+        for goal in merit.ball:
+            r = goal.residual(kin)
+            norm = math.sqrt(float(r @ r))
+            if norm > 0.0:
+                rows.append((r / norm) @ goal.jacobian(kin)[:, idx])
+                bounds.append(0.95 * goal.tolerance - norm)
+        if merit.has_rows:
+            g, dg, _, _ = merit._inequalities(kin)
+            near = g > -1.0
+            rows.extend(dg[near])
+            bounds.extend(-1e-4 - g[near])
+        n = idx.size
+        eye = np.eye(n)
+        cons = np.vstack([np.array(rows).reshape(-1, n), eye, -eye])
+        rhs = np.concatenate([np.array(bounds), merit.upper - x, x - merit.lower])
+        step = solve_qp(eye, np.zeros(n), cons, rhs)
+        if step is None:  # pragma: no cover - the linearisation has no feasible step
+            break
+        x = np.clip(x + step, merit.lower, merit.upper)
+        worst = merit.violations(x)[2]
+    return x, worst
+
+
+def solve_with_multipliers_newton(
+    problem: ReducedProblem,
+    x0: np.ndarray,
+    options: MultiplierOptions | None = None,
+    estimate: bool = True,
+) -> MultiplierResult:
+    """:func:`solve_with_multipliers` with projected-Newton inner solves (bounds only).
+
+    The inner problems are the same augmented Lagrangians; each is minimised over the
+    joint limits by :func:`posture.solvers.compiled.projected_newton` on
+    :class:`NewtonMerit` (a Newton metric instead of the BFGS/DFP estimate of the
+    projection method). As in the fused solver (:mod:`posture.solvers.compiled`), the
+    early subproblems are inexact (Kuhn-Tucker tolerance ``INNER_GTOL``, divided by 10 at
+    each outer iteration down to ``options.inner.gtol``; the subproblem that meets every
+    hard constraint is then solved to ``gtol``) and a start within ``ESTIMATE_WITHIN``
+    tolerances of every hard goal begins with least-squares multipliers.
+
+    Args:
+        problem: The reduced task; its linear constraints must be bounds only.
+        x0: Start within the bounds (n,).
+        options: Settings (``inner.max_iterations`` caps each inner solve at 100).
+        estimate: Whether to estimate the multipliers at a start near feasibility.
+
+    Returns:
+        The final point and why the method stopped (as :func:`solve_with_multipliers`).
+    """
+    from posture.solvers.compiled import ESTIMATE_WITHIN, EXACT_WITHIN, INNER_GTOL
+
+    opt = options or MultiplierOptions()
+    merit = NewtonMerit(problem, opt.shrink, EXACT_WITHIN)
+    merit.mu_ball = opt.penalty
+    merit.mu_ang = opt.penalty_angular
+    gtol = opt.inner.gtol
+    inner = min(opt.inner.max_iterations, 100)
+    x = np.clip(np.array(x0, dtype=float), merit.lower, merit.upper)
+    iterations = 0
+    prev_ball, prev_ang = np.inf, np.inf
+    best: tuple[float, np.ndarray, str] | None = None
+    stalled, last_worst = 0, np.inf
+    tol = max(gtol, INNER_GTOL)
+    if estimate and merit.violations(x)[2] <= ESTIMATE_WITHIN:
+        _estimate_newton_multipliers(merit, x, 1.0)
+    outer = 0
+    status = "max_iterations"
+    for outer in range(1, opt.max_outer + 1):
+        res = projected_newton(merit, x, inner, tol)
+        iterations += res.iterations
+        balls, ang, worst = merit.violations(res.x)
+        if worst <= 1.0 and res.status != "max_iterations" and tol > gtol:
+            res = projected_newton(merit, res.x, inner, gtol)
+            iterations += res.iterations
+            balls, ang, worst = merit.violations(res.x)
+        tol = max(gtol, 0.1 * tol)
+        x, status = res.x, res.status
+        if best is None or worst < best[0]:
+            best = (worst, x.copy(), status)
+        # An unreachable goal: the penalty grows but the error no longer shrinks.
+        stalled = stalled + 1 if worst > 1.0 and worst >= 0.95 * last_worst else 0
+        last_worst = worst
+        if stalled >= 2:
+            break
+        # Blocked: the inner solve stalled (creeping along an obstacle) with a hard goal
+        # still far away, or found no descent at all (a link through a thin board, where
+        # the distance is flat); a larger penalty only presses harder (measured: 3 outer
+        # iterations of 30-100 inner ones without progress on three catalogue tasks).
+        if status == "no_descent" and (worst > GIVE_UP or (worst > 1.0 and res.iterations <= 1)):
+            break
+        if status == "no_descent" and 1.0 < worst <= RESTORE_WITHIN:
+            x, worst = _restore(merit, x)
+            if worst < best[0]:
+                best = (worst, x.copy(), status)
+        if worst <= 1.0 and status != "max_iterations":
+            return MultiplierResult(
+                x=x,
+                feasible=True,
+                converged=status == "kkt",
+                status=status,
+                outer=outer,
+                iterations=iterations,
+                evaluations=merit.evaluations,
+                violation=worst,
+            )
+        # First-order multiplier updates (Hestenes-Powell; Rockafellar for g <= 0).
+        for k, e in enumerate(balls):
+            lam = merit.lam_ball[k]
+            merit.lam_ball[k] = (np.zeros_like(e) if lam is None else lam) + merit.mu_ball * e
+        if ang.size:
+            lam_a = merit.lam_ang if merit.lam_ang.size else np.zeros_like(ang)
+            merit.lam_ang = np.maximum(0.0, lam_a + merit.mu_ang * ang)
+        ball_norm = max((float(np.linalg.norm(e)) for e in balls), default=0.0)
+        ang_norm = float(np.maximum(ang, 0.0).max(initial=0.0))
+        if ball_norm > opt.decrease * prev_ball:
+            merit.mu_ball *= opt.growth
+        if ang_norm > opt.decrease * prev_ang:
+            merit.mu_ang *= opt.growth
+        prev_ball, prev_ang = ball_norm, ang_norm
+        if max(merit.mu_ball, merit.mu_ang) > opt.max_penalty:
+            break
+    assert best is not None  # internal invariant: max_outer >= 1
+    return MultiplierResult(
+        x=best[1],
+        feasible=best[0] <= 1.0,
+        converged=False,
+        status=best[2],
+        outer=outer,
+        iterations=iterations,
+        evaluations=merit.evaluations,
+        violation=best[0],
+    )
+
+
+class FeasibilityMerit:
+    """Sum of squared hard-goal residuals with its Hessian (Mi et al.'s CONS-DOT phase 1).
+
+    The interface of :class:`NewtonMerit`. The Hessian is 2 (J^T J + sum_i r_i d2 r_i)
+    where the goal provides the second-order part, else Gauss-Newton 2 J^T J.
+    """
+
+    #: Largest joint change of one step (as :attr:`NewtonMerit.max_step`).
+    max_step: float = MAX_STEP
+
+    def __init__(self, problem: ReducedProblem):
+        self.problem = problem
+        self.task = problem.task
+        self.idx = problem.active
+        self.lower, self.upper = problem.lower, problem.upper
+        self.goals = problem.task.hard_goals
+        self.evaluations = 0
+
+    def __call__(self, x: np.ndarray, hessian: bool = False):  # noqa: ANN204
+        """Value, gradient (n,) and, with ``hessian``, the Hessian (n, n)."""
+        self.evaluations += 1
+        kin = self.task.kinematics(self.problem.full(x))
+        idx = self.idx
+        n = idx.size
+        f, grad = 0.0, np.zeros(n)
+        h = 1e-9 * np.eye(n) if hessian else None
+        for goal in self.goals:
+            r = goal.residual(kin)
+            jac = goal.jacobian(kin)[:, idx]
+            f += float(r @ r)
+            grad += 2.0 * (jac.T @ r)
+            if h is not None:
+                h += 2.0 * (jac.T @ jac)
+                second = goal.hessian_dot(kin, r)
+                if second is not None:
+                    h += 2.0 * second[np.ix_(idx, idx)]
+        return f, grad, h

@@ -7,6 +7,11 @@
 - Mi et al. mode (hard goals): the method of multipliers around the projection method
   (:mod:`posture.solvers.augmented_lagrangian`), so that hard goals hold to their tolerance
   at the solution and every iterate stays within the limits.
+- Metric of the inner solves: tasks of position goals and quadratic joint costs run fused
+  and compiled (:mod:`posture.solvers.compiled`); the others with the merit's Newton
+  metric where they have joint limits only and every cost term gives its curvature
+  (:data:`METRIC`, :func:`newton_applies`), else with the paper's BFGS/DFP updates,
+  restarted from a Gauss-Newton H_0.
 - Strategies: ``local`` (from q0 only), ``multistart`` (deterministic seeded starts) and
   ``sections`` (pre-solved starting postures over workspace sections, after Mi et al.'s
   GA-DOT with its 16 sections; :mod:`posture.solvers.global_search`). The predicted posture is
@@ -24,10 +29,14 @@ import numpy as np
 from posture.exceptions import InvalidInput
 from posture.result import Result
 from posture.solvers.augmented_lagrangian import (
+    FeasibilityMerit,
     MeritFunction,
     MultiplierOptions,
+    NewtonMerit,
     minimize_restarted,
+    projected_newton,
     solve_with_multipliers,
+    solve_with_multipliers_newton,
 )
 from posture.solvers.compiled import compile_task, solve_compiled
 from posture.solvers.projection import LinearConstraints, ProjectionOptions
@@ -38,6 +47,10 @@ STRATEGIES = ("local", "multistart", "sections")
 
 #: Iterations between restarts of the projection method with a fresh H_0.
 RESTART_EVERY = 5
+#: Metric of the inner solves of tasks off the fused path: ``newton`` (projected Newton
+#: on :class:`~posture.solvers.augmented_lagrangian.NewtonMerit`, where it applies) or
+#: ``bfgs`` (the paper's variable-metric projection method, restarted).
+METRIC = "newton"
 
 
 @dataclass(frozen=True)
@@ -68,8 +81,13 @@ def run_local(
     max_iterations: int,
     gtol: float,
     feasibility_first: bool = False,
+    warm: bool = False,
 ) -> _Run:
-    """One local solve from x0: plain projection method, or multipliers for hard goals."""
+    """One local solve from x0: plain projection method, or multipliers for hard goals.
+
+    ``warm``: x0 is a previous solution (a warm start); with the Newton metric its basin
+    is kept when the solve from it holds every hard constraint (see :func:`_run_newton`).
+    """
     fused = compile_task(problem.task, problem.full(x0))
     if fused is not None:
         res, feasible, outer, iterations = solve_compiled(
@@ -77,6 +95,8 @@ def run_local(
         )
         status = res.status if feasible else "infeasible"
         return _Run(res.x, status, feasible, iterations, fused.evaluations, outer)
+    if METRIC == "newton" and newton_applies(problem):
+        return _run_newton(problem, x0, max_iterations, gtol, warm, feasibility_first)
     if constraints is None:
         constraints = _constraints(problem)
     inner = ProjectionOptions(max_iterations=max_iterations, gtol=gtol, update="bfgs")
@@ -108,6 +128,58 @@ def run_local(
         evaluations += reach.last.n_evaluations + second.evaluations
         if _better(second, out, problem):
             out = second
+    status = out.status if out.feasible else "infeasible"
+    return _Run(out.x, status, out.feasible, iterations, evaluations, out.outer)
+
+
+def newton_applies(problem: ReducedProblem) -> bool:
+    """Whether the Newton metric covers a task: bounds only, every cost term has curvature."""
+    if problem.a_eq.shape[0] or problem.a_in.shape[0]:
+        return False
+    return NewtonMerit(problem, 1.0).newton_ready()
+
+
+def _run_newton(
+    problem: ReducedProblem,
+    x0: np.ndarray,
+    max_iterations: int,
+    gtol: float,
+    warm: bool,
+    feasibility_first: bool = False,
+) -> _Run:
+    """run_local with projected-Newton inner solves (NewtonMerit), the same strategy.
+
+    Hard goals: the method of multipliers from x0, then, if that misses a constraint or
+    the task has obstacles, feasibility first (reach the goals alone, then the
+    multipliers from there), and the better of the two. From a warm start that already
+    ended feasible the second attempt is skipped: a warm start asks for the solution in
+    its own basin (the viewer's drag, a study's neighbour), and the detour through the
+    obstacles costs five times the warm solve. ``feasibility_first`` (the extra starts of
+    the global strategies) skips the first attempt, as the fused path does.
+    """
+    task = problem.task
+    if not task.hard_goals and task.clearance is None:
+        merit = NewtonMerit(problem, 1.0)
+        res = projected_newton(merit, x0, max_iterations, gtol)
+        return _Run(res.x, res.status, True, res.iterations, merit.evaluations, 0)
+    options = MultiplierOptions(
+        inner=ProjectionOptions(max_iterations=max_iterations, gtol=gtol, update="bfgs")
+    )
+    out = None
+    iterations = evaluations = 0
+    if not (feasibility_first and task.hard_goals):
+        out = solve_with_multipliers_newton(problem, x0, options)
+        iterations, evaluations = out.iterations, out.evaluations
+    again = out is None or not out.feasible or (task.clearance is not None and not warm)
+    if again and task.hard_goals:
+        phase1 = FeasibilityMerit(problem)
+        reach = projected_newton(phase1, x0, min(max_iterations, 100), 1e-12)
+        second = solve_with_multipliers_newton(problem, reach.x, options, estimate=False)
+        iterations += reach.iterations + second.iterations
+        evaluations += phase1.evaluations + second.evaluations
+        if out is None or _better(second, out, problem):
+            out = second
+    assert out is not None  # internal invariant: one attempt ran
     status = out.status if out.feasible else "infeasible"
     return _Run(out.x, status, out.feasible, iterations, evaluations, out.outer)
 
@@ -163,6 +235,8 @@ def solve_projection(
         raise InvalidInput(f"strategy: '{strategy}' is not one of {', '.join(STRATEGIES)}")
     t0 = time.perf_counter()
     problem = ReducedProblem(task, q0)
+    # A start other than the task's initial posture is a warm start (a previous solution).
+    warm = not np.array_equal(q0[task.active], task.initial[task.active])
     # The fused path needs no constraint object; the generic one builds it in run_local.
     constraints = None
     x0 = problem.start(q0)
@@ -196,7 +270,13 @@ def solve_projection(
         x_start = queue.pop(0)
         tried += 1
         run = run_local(
-            problem, x_start, constraints, max_iterations, gtol, feasibility_first=tried > 1
+            problem,
+            x_start,
+            constraints,
+            max_iterations,
+            gtol,
+            feasibility_first=tried > 1,
+            warm=warm and tried == 1,
         )
         total_iterations += run.iterations
         total_evaluations += run.evaluations

@@ -12,6 +12,7 @@ from posture.exceptions import InvalidInput, PostureError
 from posture.obstacles import (
     Box,
     ClearanceConstraint,
+    HalfSpace,
     LinearMotionPose,
     LinkSet,
     Obstacle,
@@ -21,6 +22,7 @@ from posture.obstacles import (
     human_links,
     obstacle_terms,
 )
+from posture.obstacles.potentials import firas_curvature
 from tests.utils import finite_difference
 
 ARM = (
@@ -223,3 +225,57 @@ def test_errors(full_body):
         ObstaclePotential(obstacles=[_ball([0, 0, 0], links=("wing",))]).bind(full_body)
     with pytest.raises(InvalidInput, match="margin: must be >= 0"):
         _ball([0, 0, 0], margin=-0.1)
+
+
+def test_firas_curvature_is_the_slope_of_the_slope():
+    eta, rho_0, rho_min = 2e-3, 0.1, 0.01
+    for rho in (0.005, 0.02, 0.05, 0.09):
+        h = 1e-7
+        fd = (firas(rho + h, rho_0, eta, rho_min)[1] - firas(rho - h, rho_0, eta, rho_min)[1]) / (
+            2 * h
+        )
+        assert firas_curvature(rho, rho_0, eta, rho_min) == pytest.approx(fd, rel=1e-5)
+    assert firas_curvature(0.2, rho_0, eta) == 0.0
+    assert firas_curvature(-0.01, rho_0, eta) == math.inf
+
+
+def test_potential_hessian_matches_finite_differences_at_a_floor(full_body, reach):
+    """Below a half-space the link's closest point is an end point and the held-point
+    Hessian is exact: U'' grad d grad d^T + U' d2 d."""
+    q, _, grip = reach
+    floor = Obstacle(
+        primitives=(HalfSpace(pose=grip + [0.0, 0.0, -0.09]),),
+        name="floor",
+        rho_0=0.1,
+        eta=2e-3,
+        links=("right_hand", "right_forearm"),
+    )
+    term = ObstaclePotential(obstacles=[floor]).bind(full_body, q)
+    kin = full_body.kinematics(q)
+    assert term.value(kin) > 0.0
+    fd = finite_difference(lambda x: term.gradient(full_body.kinematics(x)), q, h=1e-6)
+    np.testing.assert_allclose(term.hessian(kin), fd, atol=1e-5 * np.abs(fd).max())
+
+
+def test_clearance_rows_for_solvers(full_body, reach):
+    q, elbow, _ = reach
+    ball = _ball(elbow + [0.0, -0.12, 0.0], margin=0.03, hard=True, tolerance=1e-3)
+    constraint = ClearanceConstraint([ball]).bind(full_body)
+    kin = full_body.kinematics(q)
+    g, jac = constraint.constraints(kin)
+    columns = np.array(sorted(full_body.chain("right_grip")))
+    state = constraint.evaluate(kin, ends=True, columns=columns)
+    count = constraint.count
+    assert state.g.shape == (3 * count,) and state.jacobian.shape == (3 * count, columns.size)
+    np.testing.assert_allclose(state.g[:count], g, atol=1e-12)
+    np.testing.assert_allclose(state.jacobian[:count], jac[:, columns], atol=1e-12)
+    # The end points are never closer than their link: their rows are implied.
+    assert np.all(state.g[count:] <= np.tile(g, 2) + 1e-12)
+    np.testing.assert_allclose(constraint.tolerances, 1e-3)
+    # The rows' curvature: minus the distances' curvature over the tolerance.
+    weights = np.linspace(0.5, 1.5, count)
+    np.testing.assert_allclose(
+        constraint.curvature(state, weights),
+        -state.pairs.curvature(weights / 1e-3),
+        atol=1e-9,
+    )

@@ -16,6 +16,7 @@ from posture.solvers.projection import (
     _bfgs_update,
     _dfp_update,
     minimize_projection,
+    solve_qp,
 )
 
 # --------------------------------------------------------------------------------------
@@ -492,3 +493,52 @@ def test_agrees_with_slsqp(seed: int) -> None:
     assert res.status == "kkt"
     assert res.fun <= ref.fun + 1e-10
     np.testing.assert_allclose(res.x, ref.x, atol=1e-5)
+
+
+# --------------------------------------------------------------------------------------
+# The dense QP of the Newton-metric step (Goldfarb and Idnani's dual method)
+# --------------------------------------------------------------------------------------
+
+
+def _random_qp(rng: np.random.Generator, n: int, m: int):
+    M = rng.normal(size=(n, n))
+    Q = M @ M.T / n + 0.05 * np.eye(n)
+    p = 3.0 * rng.normal(size=n)
+    C = rng.normal(size=(m, n))
+    # Feasible by construction: a point with slack on half of the rows.
+    b = C @ rng.normal(size=n) + rng.uniform(0.0, 1.0, m) * (rng.uniform(size=m) < 0.5)
+    return Q, p, C, b
+
+
+def test_solve_qp_meets_the_kuhn_tucker_conditions():
+    from scipy.optimize import nnls
+
+    rng = np.random.default_rng(3)
+    active_counts = []
+    for _ in range(60):
+        n, m = int(rng.integers(2, 16)), int(rng.integers(1, 30))
+        Q, p, C, b = _random_qp(rng, n, m)
+        x = solve_qp(np.linalg.inv(Q), p, C, b)
+        assert x is not None
+        slack = b - C @ x
+        assert slack.min() >= -1e-9 * (1.0 + np.abs(b).max())
+        # Stationarity with non-negative multipliers on the active rows.
+        active = slack <= 1e-8 * (1.0 + np.abs(b).max())
+        grad = Q @ x + p
+        if active.any():
+            mu, residual = nnls(C[active].T, -grad)
+            assert residual <= 1e-7 * (1.0 + np.linalg.norm(grad))
+        else:
+            assert np.linalg.norm(grad) <= 1e-9 * (1.0 + np.linalg.norm(p))
+        active_counts.append(int(active.sum()))
+    assert max(active_counts) >= 3 and min(active_counts) == 0
+
+
+def test_solve_qp_unconstrained_and_infeasible():
+    Q = np.diag([2.0, 4.0])
+    p = np.array([-2.0, 4.0])
+    free = solve_qp(np.linalg.inv(Q), p, np.zeros((0, 2)), np.zeros(0))
+    np.testing.assert_allclose(free, [1.0, -1.0])
+    # x0 <= 0 and x0 >= 1 cannot both hold.
+    rows = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    assert solve_qp(np.linalg.inv(Q), p, rows, np.array([0.0, -1.0])) is None

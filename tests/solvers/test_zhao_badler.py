@@ -9,9 +9,13 @@ from hypothesis import strategies as st
 
 from posture import LinearConstraint, PositionGoal, Task, load_human, solve
 from posture.costs import DiscomfortCost, TorqueCost
+from posture.goals import DirectionGoal
 from posture.humans import Human
+from posture.solvers.augmented_lagrangian import NewtonMerit, projected_newton
 from posture.solvers.compiled import compile_task
+from posture.solvers.reduced import ReducedProblem
 from posture.task import catalogue_tasks
+from tests.utils import finite_difference
 
 
 @pytest.mark.parametrize("name", sorted(catalogue_tasks()))
@@ -142,3 +146,111 @@ def test_bad_strategy() -> None:
     task = Task.from_toml("reach_right_hand")
     with pytest.raises(InvalidInput, match="strategy"):
         solve(task, method="projection", strategy="genetic")
+
+
+# The Newton metric off the fused path -------------------------------------------------------
+
+
+OBSTACLE_TASKS = ("reach_past_shelf_edge", "reach_into_box", "reach_under_table", "look_past_panel")
+
+
+def test_newton_and_paper_metrics_find_the_same_posture(full_body, monkeypatch):
+    import posture.solvers.zhao_badler as zb
+
+    direction = DirectionGoal(frame="gaze", target=[0.8, -0.2, 0.3], hard=True, tolerance=0.02)
+    tasks = (
+        _reach(full_body, np.array([0.45, -0.25, 0.1])).replace(
+            costs=(DiscomfortCost(), TorqueCost(weight=0.0))
+        ),
+        _reach(full_body, np.array([0.4, -0.3, 0.2])).replace(
+            goals=(PositionGoal(frame="right_grip", target=[0.4, -0.3, 0.2], hard=True), direction)
+        ),
+    )
+    for task in tasks:
+        problem = ReducedProblem(task, task.initial)
+        assert compile_task(task, task.initial) is None and zb.newton_applies(problem)
+        newton = solve(task, method="projection")
+        monkeypatch.setattr(zb, "METRIC", "bfgs")
+        paper = solve(task, method="projection")
+        monkeypatch.setattr(zb, "METRIC", "newton")
+        assert newton.hard_goals_reached() and paper.hard_goals_reached()
+        assert newton.limits_held(tol=0.0)
+        assert newton.objective <= paper.objective * (1.0 + 1e-6) + 1e-9
+        assert newton.iterations < paper.iterations
+
+
+@pytest.mark.parametrize("name", OBSTACLE_TASKS)
+def test_obstacle_tasks_keep_every_clearance(name: str):
+    import posture.solvers.zhao_badler as zb
+
+    task = Task.from_toml(name)
+    assert zb.newton_applies(ReducedProblem(task, task.initial))
+    result = solve(task, method="projection")
+    assert result.hard_goals_reached() and result.limits_held(tol=0.0)
+    assert result.info["clear"]
+    margins = {o.name: o.margin for o in task.obstacles}
+    for obstacle, clearance in result.info["clearances"].items():
+        assert clearance >= margins[obstacle] - 1e-9
+
+
+def test_warm_start_past_an_obstacle_stays_clear_and_is_cheaper():
+    task = Task.from_toml("reach_past_shelf_edge")
+    first = solve(task, method="projection")
+    nearby = task.with_goal_target(0, task.goals[0].target + np.array([0.0, 0.004, 0.005]))
+    warm = solve(nearby, method="projection", q0=first.q)
+    cold = solve(nearby, method="projection")
+    assert warm.hard_goals_reached() and warm.info["clear"] and warm.limits_held(tol=0.0)
+    assert warm.iterations < cold.iterations
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-3)
+
+
+def test_projected_newton_reaches_the_kuhn_tucker_point_of_a_box_quadratic():
+    class Quadratic:
+        lower = np.array([-1.0, 0.5, -2.0])
+        upper = np.array([1.0, 2.0, 2.0])
+        evaluations = 0
+        Q = np.array([[3.0, 1.0, 0.0], [1.0, 2.0, 0.5], [0.0, 0.5, 1.0]])
+        b = np.array([5.0, -3.0, 1.0])
+
+        def __call__(self, x: np.ndarray, hessian: bool = False):  # noqa: ANN204
+            self.evaluations += 1
+            g = self.Q @ x - self.b
+            return 0.5 * x @ self.Q @ x - self.b @ x, g, self.Q if hessian else None
+
+    merit = Quadratic()
+    res = projected_newton(merit, np.zeros(3), 50, 1e-12)
+    assert res.status == "kkt"
+    x, g = res.x, merit.Q @ res.x - merit.b
+    assert np.all(x >= merit.lower) and np.all(x <= merit.upper)
+    np.testing.assert_allclose(np.clip(x - g, merit.lower, merit.upper) - x, 0.0, atol=1e-12)
+    assert x[0] == 1.0 and x[1] == 0.5  # both bounds hold, with outward gradients
+    assert g[0] < 0.0 and g[1] > 0.0
+
+
+def test_newton_merit_gradient_and_hessian():
+    task = Task.from_toml("reach_under_table")
+    problem = ReducedProblem(task, task.initial)
+    merit = NewtonMerit(problem, 0.9)
+    merit.mu_ball, merit.mu_ang = 1e4, 10.0
+    x = solve(task, method="projection").q[task.active]
+    x = x + 0.01 * np.sin(np.arange(x.size))  # off the solution, the clearance rows active
+    merit.lam_ball = [np.array([0.3, -0.2, 0.1])]
+    merit.lam_ang = np.full(task.clearance.count, 0.5)
+    f, g, h = merit(x, hessian=True)
+    np.testing.assert_allclose(h, h.T, atol=1e-12 * np.abs(h).max())
+    # The step is a descent direction within the limits and the step bound.
+    step = merit.direction(h, g, np.ones(x.size, dtype=bool))
+    assert float(g @ step) < 0.0 and np.abs(step).max() <= merit.max_step + 1e-12
+    assert np.all(x + step >= problem.lower - 1e-12) and np.all(x + step <= problem.upper + 1e-12)
+    g_fd = finite_difference(lambda y: merit(y)[0], x, h=1e-7)
+    np.testing.assert_allclose(g, g_fd, rtol=1e-5, atol=1e-6 * np.abs(g).max())
+    # Within EXACT_WITHIN tolerances of the target and without rows, the Hessian is exact.
+    # (1 mm from the target: outside the ball, within 50 tolerances.)
+    reach = _reach(task.human, task.goals[0].target).replace(costs=(DiscomfortCost(),))
+    y = solve(reach, method="projection").q[reach.active]
+    moved = reach.with_goal_target(0, task.goals[0].target + np.array([0.0, 0.0, 1e-3]))
+    exact = NewtonMerit(ReducedProblem(moved, moved.initial), 0.9)
+    exact.mu_ball, exact.lam_ball = 1e4, [np.array([0.2, 0.1, -0.3])]
+    _, _, hy = exact(y, hessian=True)
+    h_fd = finite_difference(lambda z: exact(z)[1], y, h=1e-7)
+    np.testing.assert_allclose(hy, h_fd, atol=1e-4 * np.abs(h_fd).max())
