@@ -542,3 +542,34 @@ def test_solve_qp_unconstrained_and_infeasible():
     # x0 <= 0 and x0 >= 1 cannot both hold.
     rows = np.array([[1.0, 0.0], [-1.0, 0.0]])
     assert solve_qp(np.linalg.inv(Q), p, rows, np.array([0.0, -1.0])) is None
+
+
+def test_solve_qp_matches_proxsuite() -> None:
+    """The compiled dual active-set QP (own: ~9 us against ~200 us for a proxsuite dense
+    QP set up per call, on these 13-variable Newton-step problems) gives proxsuite's
+    minimiser."""
+    import proxsuite
+
+    rng = np.random.default_rng(4)
+    for n, m in ((5, 3), (13, 15), (13, 40)):
+        a = rng.normal(size=(n, n))
+        hess = a @ a.T + n * np.eye(n)
+        grad = rng.normal(size=n) * 3.0
+        cons = rng.normal(size=(m, n))
+        cons /= np.linalg.norm(cons, axis=1)[:, None]
+        upper = rng.random(m) * 0.1
+        rows = np.vstack([cons, np.eye(n), -np.eye(n)])
+        bounds = np.concatenate([upper, 0.3 * np.ones(n), 0.3 * np.ones(n)])
+        mine = solve_qp(np.linalg.inv(hess), grad, rows, bounds)
+        qp = proxsuite.proxqp.dense.QP(n, 0, m + n)
+        qp.settings.eps_abs = 1e-11
+        qp.settings.verbose = False
+        box = np.vstack([cons, np.eye(n)])
+        qp.init(
+            hess, grad, None, None, box,
+            np.concatenate([-1e20 * np.ones(m), -0.3 * np.ones(n)]),
+            np.concatenate([upper, 0.3 * np.ones(n)]),
+        )  # fmt: skip
+        qp.solve()
+        assert mine is not None
+        np.testing.assert_allclose(mine, qp.results.x, atol=1e-8)
