@@ -127,6 +127,28 @@ class CompiledTask:
         self.evaluations = 0
         self._eye3 = np.eye(3)
 
+    def retarget(self, task: Task, q_fixed: np.ndarray) -> CompiledTask:
+        """A copy for another task of the same structure, with its targets and fixed joints.
+
+        The same structure: goal frames, kinds, weights and tolerances, bound costs and
+        active joints (:func:`compile_task` checks them).
+        """
+        twin = copy.copy(self)
+        twin.q = q_fixed.copy()
+        twin.soft = [
+            (fid, g.target.copy(), w)
+            for (fid, _, w), g in zip(
+                self.soft, [g for g in task.goals if not g.hard and g.weight], strict=True
+            )
+        ]
+        twin.hard = [
+            (fid, g.target.copy()) for (fid, _), g in zip(self.hard, task.hard_goals, strict=True)
+        ]
+        twin.lam = [np.zeros(3) for _ in self.hard]
+        twin.mu = 0.0
+        twin.evaluations = 0
+        return twin
+
     def native_problem(self) -> tuple | None:
         """The task as the arrays of :func:`posture.solvers.native.solve`, or None.
 
@@ -160,7 +182,7 @@ class CompiledTask:
         entry = cache[key]
         if entry is None:
             return None
-        chains, var, work = entry
+        chains, var, work = entry[:3]
         model = (
             chains.parent,
             chains.kind,
@@ -173,8 +195,19 @@ class CompiledTask:
             chains.frame_offset,
             chains.ancestor,
         )
-        k_soft, k = len(self.soft), len(fids)
-        target = np.array([t for _, t, _ in self.soft] + [t for _, t in self.hard]).reshape(k, 3)
+        target = np.array([t for _, t, _ in self.soft] + [t for _, t in self.hard])
+        weight, hard, radius, exact, tolerance, quad = self._static()
+        return model, (target.reshape(-1, 3), weight, hard, radius, exact), quad, tolerance, work
+
+    def _static(self) -> tuple:
+        """The target-independent arrays of :meth:`native_problem`.
+
+        Kept on the object, so that :meth:`retarget` copies share them.
+        """
+        static = self.__dict__.get("_static_arrays")
+        if static is not None:
+            return static
+        k_soft, k = len(self.soft), len(self.soft) + len(self.hard)
         weight = np.array([w for _, _, w in self.soft] + [0.0] * len(self.hard))
         hard = np.arange(k) >= k_soft
         radius = np.zeros(k)
@@ -188,7 +221,9 @@ class CompiledTask:
             quad = tuple(np.array([t[i] for t in self.quad]).reshape(-1, n) for i in range(3))
         else:
             quad = (np.zeros((0, n)), np.zeros((0, n)), np.zeros((0, n)))
-        return model, (target, weight, hard, radius, exact), quad, tolerance, work
+        static = (weight, hard, radius, exact, tolerance, quad)
+        self._static_arrays = static
+        return static
 
     def predict(self, x0: np.ndarray) -> np.ndarray | None:
         """The SQP predictor's posture on the hard goals' targets (native only), or None.
@@ -298,6 +333,7 @@ class CompiledTask:
         from which the constrained search starts.
         """
         twin = copy.copy(self)
+        twin.__dict__.pop("_static_arrays", None)
         twin.data = self.model.createData()
         twin.q = self.q.copy()
         twin.quad = []
@@ -325,10 +361,29 @@ def compile_task(task: Task, q_fixed: np.ndarray) -> CompiledTask | None:
         return None
     if not all(type(g) is PositionGoal for g in task.goals):
         return None
-    for term in task.bound_costs:
+    bound = task.bound_costs
+    # A sweep or a viewer solves copies of one task that differ in their targets only
+    # (Task.with_goal_target shares the bound costs): reuse the compiled structure.
+    key = (
+        "fused",
+        id(bound),
+        tuple((g.frame, g.hard, g.weight, g.tolerance) for g in task.goals),
+        task.active.tobytes(),
+    )
+    cache = task.human.solver_cache
+    entry = cache.get(key)
+    if entry is not None and entry[0] is bound:
+        return entry[1].retarget(task, q_fixed)
+    for term in bound:
         if type(term) not in (DiscomfortCost, EffortCost) or term.exponent != 2.0:
             return None
-    return CompiledTask(task, q_fixed)
+    merit = CompiledTask(task, q_fixed)
+    if len(cache) > 64:  # many task structures in one process: keep the newest
+        for stale in [k for k in cache if k[0] == "fused"][:32]:
+            del cache[stale]
+    merit._static()
+    cache[key] = (bound, merit.retarget(task, q_fixed))
+    return merit
 
 
 def _newton_direction(h: np.ndarray, g: np.ndarray, free: np.ndarray) -> np.ndarray:

@@ -31,14 +31,19 @@ class ReducedProblem:
         self.active = task.active
         self._q = q_fixed.copy()
         a_eq, b_eq, a_in, b_in = task.linear
+        self.lower = task.human.lower[self.active].copy()
+        self.upper = task.human.upper[self.active].copy()
+        if not a_eq.shape[0] and not a_in.shape[0]:  # the common case: limits only
+            n = self.active.size
+            self.a_eq, self.b_eq = np.zeros((0, n)), b_eq
+            self.a_in, self.b_in = np.zeros((0, n)), b_in
+            return
         fixed = np.ones(task.human.nq, dtype=bool)
         fixed[self.active] = False
         self.a_eq = a_eq[:, self.active]
         self.b_eq = b_eq - a_eq[:, fixed] @ q_fixed[fixed]
         self.a_in = a_in[:, self.active]
         self.b_in = b_in - a_in[:, fixed] @ q_fixed[fixed]
-        self.lower = task.human.lower[self.active].copy()
-        self.upper = task.human.upper[self.active].copy()
 
     @property
     def n(self) -> int:

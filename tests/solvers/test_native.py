@@ -229,3 +229,27 @@ def test_predictor_alone_meets_the_goal_with_kkt_multipliers(full_body: Human) -
     stationarity = g + jac.T @ lam[0]
     free = (x > merit.lower + 1e-9) & (x < merit.upper - 1e-9)
     assert np.abs(stationarity[free]).max() < 1e-3 * max(1.0, np.abs(g).max())
+
+
+def test_compiled_structure_is_reused_across_targets(full_body: Human) -> None:
+    """Tasks that differ in their targets share one compiled structure, not its state."""
+    from posture.solvers.compiled import CompiledTask
+
+    base = _task(full_body, np.array([0.4, -0.2, 0.2]), np.array([0.3, 0.3, 0.0]))
+    other = base.with_goal_target(0, [0.45, -0.3, 0.1]).with_goal_target(1, [0.2, 0.35, 0.1])
+    first = compile_task(base, base.initial)
+    second = compile_task(other, other.initial)
+    fresh = CompiledTask(other, other.initial)
+    np.testing.assert_array_equal(second.hard[0][1], [0.45, -0.3, 0.1])
+    np.testing.assert_array_equal(second.soft[0][1], [0.2, 0.35, 0.1])
+    np.testing.assert_array_equal(first.hard[0][1], [0.4, -0.2, 0.2])  # untouched
+    x0 = ReducedProblem(other, other.initial).start(other.initial)
+    a, ok_a, _, _ = solve_compiled(second, x0)
+    b, ok_b, _, _ = solve_compiled(fresh, x0)
+    assert ok_a and ok_b
+    np.testing.assert_allclose(a.x, b.x, atol=1e-12)
+    # Another weight is another structure.
+    heavier = other.replace(costs=(DiscomfortCost(weight=2.0), EffortCost(weight=0.2)))
+    assert compile_task(heavier, heavier.initial).quad[0][1][0] == pytest.approx(
+        2.0 * fresh.quad[0][1][0] / 0.5
+    )
