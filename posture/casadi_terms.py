@@ -27,7 +27,14 @@ Hard obstacles (:class:`posture.obstacles.ClearanceConstraint`) are the exceptio
 (:func:`capsule_ends`), the capsule-primitive distances are the NumPy primitives called
 back from CasADi (:class:`ClearanceRows`), so that both sides use the same distance code
 for every primitive, including the root searches of the cylinder, cone and envelopes.
-The FIRAS potential of soft obstacles has no CasADi form yet.
+The FIRAS potential of soft obstacles (:class:`posture.obstacles.ObstaclePotential`) is
+the same kind of callback (:class:`FirasPotential`): its rows rho = d - margin are a
+:class:`ClearanceRows`, and U(rho) with its slope and curvature are
+:func:`posture.obstacles.potentials.firas` and ``firas_curvature`` themselves, so the
+potential IPOPT minimises is the NumPy term's, rho_min continuation included. In a
+:class:`~posture.solvers.ipopt.TaskNLP` the term's unweighted value is a placeholder
+symbol of the SX graph (:func:`cost_value` refuses it), replaced by the callback when the
+NLP is assembled in MX.
 """
 
 from __future__ import annotations
@@ -61,15 +68,19 @@ from posture.goals import (
     RegionGoal,
 )
 from posture.goals.goal import Goal
+from posture.obstacles.potentials import ObstaclePotential, firas, firas_curvature
 
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
 
 __all__ = [
     "COSTS",
+    "CURVATURE_CAP",
     "CURVATURE_RANGE",
+    "FLOOR_FRACTION",
     "GOALS",
     "ClearanceRows",
+    "FirasPotential",
     "ParameterSet",
     "SymbolicForm",
     "capsule_ends",
@@ -81,6 +92,7 @@ __all__ = [
     "goal_constraints",
     "goal_residual",
     "goal_structure",
+    "is_obstacle_potential",
     "register_cost",
     "register_goal",
     "symbolic_cost",
@@ -240,13 +252,33 @@ def goal_parameters(goal: Goal) -> dict[str, np.ndarray]:
     }
 
 
+def is_obstacle_potential(term: Any) -> bool:
+    """Whether a cost term is the FIRAS potential of soft obstacles.
+
+    Such a term is a :class:`FirasPotential` callback in CasADi, not a symbolic form.
+    """
+    return isinstance(term, ObstaclePotential)
+
+
 def cost_structure(term: CostTerm) -> tuple:
-    """Hashable structure of a bound cost term."""
+    """Hashable structure of a bound cost term.
+
+    For an obstacle potential: its links' end points and its row layout
+    (:func:`clearance_structure`); the obstacles' geometry, margins, rho_0, eta, rho_min
+    and time are read when it is evaluated.
+    """
+    if is_obstacle_potential(term):
+        return (type(term).__qualname__, clearance_structure(term))
     return (type(term).__qualname__, symbolic_cost(term).structure(term))
 
 
 def cost_parameters(term: CostTerm) -> dict[str, np.ndarray]:
-    """Numbers a bound cost term's value reads: ``weight`` and its own fields."""
+    """Numbers a bound cost term's value reads: ``weight`` and its own fields.
+
+    An obstacle potential has only its weight here (its callback reads the rest).
+    """
+    if is_obstacle_potential(term):
+        return {"weight": np.array(term.weight)}
     return {"weight": np.array(term.weight), **symbolic_cost(term).parameters(term)}
 
 
@@ -291,12 +323,18 @@ def cost_value(term: CostTerm, kin: SymbolicKinematics, params: Params | None = 
     """Unweighted value of a bound cost term, (1, 1) SX.
 
     Raises:
-        SolverError: If the term is not bound (call ``term.bind(human, initial)``).
+        SolverError: If the term is not bound (call ``term.bind(human, initial)``), or is
+            an obstacle potential, which has no SX form (see :class:`FirasPotential`).
     """
     if getattr(term, "_human", "unbound") is None:
         raise SolverError(
             f"this {term.kind} cost is not bound to a human: call term.bind(human, initial) "
             "and use the returned term"
+        )
+    if is_obstacle_potential(term):
+        raise SolverError(
+            "the obstacle potential has no SX form: its distances are a NumPy callback of "
+            "the capsule end points (posture.casadi_terms.FirasPotential, in an MX graph)"
         )
     p = constants(cost_parameters(term)) if params is None else params
     return symbolic_cost(term).expression(term, kin, p)
@@ -696,21 +734,27 @@ register_cost(
 
 
 def clearance_layout(constraint: Any) -> tuple[tuple[Any, ...], tuple[tuple[int, int, int], ...]]:
-    """The links and rows of a bound :class:`~posture.obstacles.ClearanceConstraint`.
+    """The links and rows of a bound clearance constraint or obstacle potential.
+
+    Args:
+        constraint: A bound :class:`~posture.obstacles.ClearanceConstraint` or
+            :class:`~posture.obstacles.ObstaclePotential` (both pair each obstacle with
+            the links it protects).
 
     Returns:
         ``(links, rows)``: the protected :class:`~posture.obstacles.Link` objects in order
         of first use, and one ``(obstacle index, link position in links, primitive index)``
-        per constraint row, in the row order of ``ClearanceConstraint.constraints``
-        (obstacle, then protected link, then primitive).
+        per row, in the row order of ``ClearanceConstraint.constraints`` and of the
+        potential's pairs (obstacle, then protected link, then primitive).
 
     Raises:
-        SolverError: If the constraint is not bound to a human.
+        SolverError: If it is not bound to a human.
     """
     link_set = getattr(constraint, "_links", None)
     protected = getattr(constraint, "_protected", ())
     if link_set is None:
-        raise SolverError("the clearance constraint is not bound to a human: call .bind(human)")
+        what = "obstacle potential" if is_obstacle_potential(constraint) else "clearance constraint"
+        raise SolverError(f"the {what} is not bound to a human: call .bind(human, ...)")
     order: dict[int, int] = {}
     rows = []
     for o, (obstacle, indices) in enumerate(zip(constraint.obstacles, protected, strict=True)):
@@ -778,6 +822,7 @@ class ClearanceRows:
         self.width = 6 * len(self.links)
         self.constraint: Any = None
         self.evaluations = 0
+        self._offsets = np.zeros(self.count)
         self._radii: tuple[float, ...] = ()
         self._last: tuple[bytes, np.ndarray, np.ndarray, dict] | None = None
         self._sparsity: Any = None
@@ -786,11 +831,19 @@ class ClearanceRows:
         self._curvature_index: tuple[np.ndarray, ...] = ()
         self._nonzeros: tuple[np.ndarray, np.ndarray] = (np.zeros(0, int), np.zeros(0, int))
 
-    def bind(self, constraint: Any) -> None:
-        """Evaluate with ``constraint`` from now on (a constraint of the same structure)."""
+    def bind(self, constraint: Any, offsets: np.ndarray | None = None) -> None:
+        """Evaluate with ``constraint`` from now on (of the same structure).
+
+        Args:
+            constraint: A bound clearance constraint or obstacle potential; its
+                ``obstacles`` and ``time`` are read at every evaluation.
+            offsets: Subtracted from each row, (c,) [m]: rows d - margin - offset
+                (default 0).
+        """
         links, rows = clearance_layout(constraint)
         if rows != self.rows or len(links) != len(self.links):
             raise SolverError("internal error: clearance constraint of another structure")
+        self._offsets = np.zeros(self.count) if offsets is None else np.asarray(offsets, float)
         self.constraint = constraint
         self._radii = tuple(link.radius for link in links)
         self._last = None
@@ -820,13 +873,13 @@ class ClearanceRows:
                 a, b = ends[6 * link : 6 * link + 3], ends[6 * link + 3 : 6 * link + 6]
                 pair = found[(o, link)] = obstacles[o].segment_distances(a, b, self._radii[link], t)
             d = pair[k]
-            values[r] = d.distance - obstacles[o].margin
+            values[r] = d.distance - obstacles[o].margin - self._offsets[r]
             jac[r, 6 * link : 6 * link + 3] = d.grad_start
             jac[r, 6 * link + 3 : 6 * link + 6] = d.grad_end
         self._last = (key, values, jac, found)
         return found
 
-    def curvature(self, ends: np.ndarray) -> np.ndarray:
+    def curvature(self, ends: np.ndarray, rows: Sequence[int] | None = None) -> np.ndarray:
         r"""Hessian of each row with respect to its link's end points u = (m1, m2), (c, 6, 6).
 
         With m = (1 - lambda) m1 + lambda m2 = B u the link's closest point, n and G the
@@ -844,6 +897,10 @@ class ClearanceRows:
         where the normal jumps between faces, and for rows farther than
         :data:`CURVATURE_RANGE` from their margin, whose multipliers are negligible (the
         Hessian of the Lagrangian weighs each row's curvature by its multiplier).
+
+        Args:
+            ends: Stacked end points, (6 L,) [m].
+            rows: Only these rows (the others are zero); default all.
         """
         found = self._distances(ends)
         ends = np.asarray(ends, dtype=float).reshape(-1)
@@ -852,7 +909,8 @@ class ClearanceRows:
         out = np.zeros((self.count, 6, 6))
         h = 1e-6
         eye = np.eye(3)
-        for r, (o, link, k) in enumerate(self.rows):
+        for r in range(self.count) if rows is None else rows:
+            o, link, k = self.rows[r]
             d = found[(o, link)][k]
             obstacle = obstacles[o]
             if d.distance + self._radii[link] <= 0.0:
@@ -998,3 +1056,198 @@ def _clearance_callback_class() -> type:
             return self._derivative
 
     return ClearanceCallback
+
+
+# Soft obstacles: the FIRAS potential ---------------------------------------------------------
+#
+# The potential of posture.obstacles.ObstaclePotential (Khatib 1986 eqs. 17, 23-25) over
+# the same capsule end points: the rows rho = d - margin of a ClearanceRows (the NumPy
+# distances), then U(rho) by the NumPy firas itself. Its derivatives with respect to the
+# end points u follow by the chain rule; through the symbolic end points CasADi adds the
+# kinematic part, so that IPOPT sees the exact gradient and Hessian of the NumPy potential.
+
+#: Cap of U''(rho) in :meth:`FirasPotential.hessian` (as ``ObstaclePotential.hessian``):
+#: finite where a pure barrier (rho_min = 0) is infinite.
+CURVATURE_CAP = 1e12
+#: rho_floor = max(rho_min, FLOOR_FRACTION rho_0) of :attr:`FirasPotential.floor_rows`.
+FLOOR_FRACTION = 1e-3
+
+
+class FirasPotential:
+    r"""The FIRAS potential of a bound obstacle potential as a function of the end points.
+
+    With rho_r = d_r(u) - margin_r the rows of :class:`ClearanceRows` (one per obstacle,
+    protected link and primitive, u the stacked capsule end points of
+    :func:`capsule_ends`),
+
+    .. math::
+
+        U(u) = \sum_r U_r(\rho_r), \qquad
+        \nabla U = \sum_r U_r'(\rho_r) \nabla \rho_r, \qquad
+        \nabla^2 U = \sum_r U_r''(\rho_r) \nabla \rho_r \nabla \rho_r^T
+            + U_r'(\rho_r) \nabla^2 \rho_r,
+
+    with U_r, U_r' from :func:`posture.obstacles.potentials.firas` (eq. 17 and the slope
+    whose negative is the force magnitude of eq. 18) and U_r'' from ``firas_curvature``,
+    each with the row's obstacle's rho_0 and eta and the term's rho_min: exactly the sum of
+    ``ObstaclePotential.value``. The distance curvature nabla^2 rho_r is
+    :meth:`ClearanceRows.curvature`, asked only for rows within rho_0 (beyond it U_r' = 0).
+    Unweighted (the NLP multiplies by the term's weight). The last evaluation is cached.
+
+    Attributes:
+        rows: The rows rho = d - margin [m].
+        floor_rows: The rows rho - rho_floor [m], rho_floor = max(rho_min, 1e-3 rho_0)
+            (:data:`FLOOR_FRACTION`): >= 0 keeps every link where U is finite and
+            smooth (the soft obstacles held as hard ones, a start for the soft problem).
+
+    Args:
+        layout: :func:`clearance_layout` of a potential of this structure.
+    """
+
+    def __init__(self, layout: tuple[tuple[Any, ...], tuple[tuple[int, int, int], ...]]):
+        self.rows = ClearanceRows(layout)
+        self.floor_rows = ClearanceRows(layout)
+        self.width = self.rows.width
+        self.term: Any = None
+        self._rho_0 = np.zeros(0)
+        self._eta = np.zeros(0)
+        self._rho_min = 0.0
+        self._last: tuple[bytes, float, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._functions: dict[str, Any] = {}
+
+    def bind(self, term: Any) -> None:
+        """Evaluate with the bound obstacle potential ``term`` from now on (same structure)."""
+        if not is_obstacle_potential(term):
+            raise SolverError(
+                f"internal error: expected an ObstaclePotential, got {type(term).__name__}"
+            )
+        self.rows.bind(term)
+        obstacles = term.obstacles
+        self._rho_0 = np.array([obstacles[o].rho_0 for o, _, _ in self.rows.rows], dtype=float)
+        self._eta = np.array([obstacles[o].eta for o, _, _ in self.rows.rows], dtype=float)
+        self._rho_min = float(term.rho_min)
+        self.floor_rows.bind(term, np.maximum(self._rho_min, FLOOR_FRACTION * self._rho_0))
+        self.term = term
+        self._last = None
+
+    def _rows(self, ends: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """U, then each row's rho, U' and the rows' Jacobian d rho / d u (c, 6 L); cached."""
+        if self.term is None:
+            raise SolverError("internal error: obstacle potential evaluated before bind()")
+        ends = np.asarray(ends, dtype=float).reshape(-1)
+        key = ends.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1:]
+        rho, jac = self.rows.evaluate(ends)
+        total, slopes = 0.0, np.zeros(rho.size)
+        for r, value in enumerate(rho.tolist()):
+            u, slopes[r] = firas(value, self._rho_0[r], self._eta[r], self._rho_min)
+            total += u
+        self._last = (key, total, rho, slopes, jac)
+        return total, rho, slopes, jac
+
+    def value(self, ends: np.ndarray) -> float:
+        """U at the stacked end points ``ends`` (6 L,) [m] (dimensionless with eta in m^2)."""
+        return self._rows(ends)[0]
+
+    def gradient(self, ends: np.ndarray) -> np.ndarray:
+        """dU/du = sum_r U'(rho_r) d rho_r / d u, (6 L,)."""
+        _, _, slopes, jac = self._rows(ends)
+        active = np.flatnonzero(slopes)
+        if not active.size:
+            return np.zeros(self.width)
+        rows = jac[active]
+        with np.errstate(invalid="ignore"):
+            parts = slopes[active, None] * rows
+        # A pure barrier's infinite slope times a structural zero is no nan.
+        parts[rows == 0.0] = 0.0
+        return parts.sum(axis=0)
+
+    def hessian(self, ends: np.ndarray) -> np.ndarray:
+        """d2U/du2, (6 L, 6 L): U'' grad rho grad rho^T + U' d2 rho over rows within rho_0.
+
+        U'' is capped at :data:`CURVATURE_CAP` (a pure barrier is infinite at the margin).
+        """
+        _, rho, slopes, jac = self._rows(ends)
+        active = np.flatnonzero(slopes)
+        out = np.zeros((self.width, self.width))
+        if not active.size:
+            return out
+        curvature = self.rows.curvature(ends, active)
+        for r in active.tolist():
+            link = self.rows.rows[r][1]
+            second = firas_curvature(rho[r], self._rho_0[r], self._eta[r], self._rho_min)
+            row = jac[r]
+            out += min(second, CURVATURE_CAP) * np.outer(row, row)
+            block = slice(6 * link, 6 * link + 6)
+            out[block, block] += slopes[r] * curvature[r]
+        return 0.5 * (out + out.T)
+
+    def function(self, name: str = "obstacle_potential") -> Any:
+        """A CasADi function ``ends (6 L, 1) -> U (1, 1)`` with analytic derivatives.
+
+        Its first and second derivatives are :meth:`gradient` and :meth:`hessian`.
+        """
+        # CasADi calls back into the Python object: it must live as long as this term.
+        fn = self._functions.get(name)
+        if fn is None:
+            fn = self._functions[name] = _potential_callback_class()(name, self, 0)
+        return fn
+
+
+@functools.cache
+def _potential_callback_class() -> type:
+    """The CasADi callback class of :class:`FirasPotential` (defined once CasADi is imported)."""
+    ca = require_casadi()
+
+    class PotentialCallback(ca.Callback):  # type: ignore[misc]
+        """One derivative level of the potential (w = 6 L).
+
+        Level 0: ends -> U; level 1: (ends, U) -> dU/dends (1, w); level 2: (ends, U,
+        dU/dends) -> (d2U/dends2 (w, w), structural zeros (w, 1)).
+        A Jacobian callback has the inputs of the function it differentiates followed by
+        that function's nominal outputs, and one output per (output, input) pair.
+        """
+
+        def __init__(self, name: str, potential: FirasPotential, level: int):
+            ca.Callback.__init__(self)
+            self.potential, self.level = potential, level
+            self._derivative: Any = None
+            self.construct(name, {"enable_fd": False})
+
+        def get_n_in(self) -> int:
+            return (1, 2, 3)[self.level]
+
+        def get_n_out(self) -> int:
+            return (1, 1, 2)[self.level]
+
+        def get_sparsity_in(self, i: int) -> Any:
+            w = self.potential.width
+            shapes = [ca.Sparsity.dense(w, 1), ca.Sparsity.dense(1, 1), ca.Sparsity.dense(1, w)]
+            return shapes[i]
+
+        def get_sparsity_out(self, i: int) -> Any:
+            w = self.potential.width
+            if self.level == 0:
+                return ca.Sparsity.dense(1, 1)
+            if self.level == 1:
+                return ca.Sparsity.dense(1, w)
+            return ca.Sparsity.dense(w, w) if i == 0 else ca.Sparsity(w, 1)
+
+        def eval(self, arg: Sequence[Any]) -> list[Any]:
+            ends = np.array(arg[0], dtype=float).reshape(-1)
+            if self.level == 0:
+                return [ca.DM(self.potential.value(ends))]
+            if self.level == 1:
+                return [ca.DM(self.potential.gradient(ends).reshape(1, -1))]
+            w = self.potential.width
+            return [ca.DM(self.potential.hessian(ends)), ca.DM(ca.Sparsity(w, 1))]
+
+        def has_jacobian(self) -> bool:
+            return self.level < 2
+
+        def get_jacobian(self, name: str, inames: Any, onames: Any, opts: Any) -> Any:
+            self._derivative = type(self)(name, self.potential, self.level + 1)
+            return self._derivative
+
+    return PotentialCallback

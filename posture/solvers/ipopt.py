@@ -57,18 +57,47 @@ reliable with obstacles). Moving obstacles are placed at the constraint's time, 
 :meth:`posture.task.Task.evaluate`. ``Result.info`` holds ``clear``, ``clearances`` and
 each row's multiplier, d(objective)/d(margin).
 
+Soft obstacles (``hard = false``, Khatib eqs. 17-18, 23-25): the FIRAS potential of
+:class:`posture.obstacles.ObstaclePotential`, U = sum_r 1/2 eta (1/rho_r - 1/rho_0)^2 over
+the (obstacle, protected link, primitive) rows within rho_0, rho_r = d_r - margin, is a
+term of the objective. In the SX graph its unweighted value is a placeholder
+(:attr:`TaskNLP.u`); the MX graph of each solver puts in its place a callback of the
+symbolic capsule end points (:class:`posture.casadi_terms.FirasPotential`) that evaluates
+the rows with the NumPy primitives and U with the NumPy ``firas`` itself (its rho_min
+continuation included), with the gradient sum U'(rho) grad rho and the Hessian
+sum U''(rho) grad rho grad rho^T + U'(rho) hess rho (the distance curvature of
+:meth:`~posture.casadi_terms.ClearanceRows.curvature`; the kinematic curvature through the
+end points is CasADi's): IPOPT minimises the NumPy potential with exact derivatives
+wherever it is smooth. The obstacle-free problem is solved first, as for hard obstacles:
+if its posture leaves every protected link beyond rho_0 (and keeps the hard margins), the
+potential is zero there, its least value, and that posture is the answer. If it puts a
+link inside a soft obstacle's margin (rho < 0, where the barrier is finite only by its
+rho_min continuation and a minimum found from there may stay inside), the soft obstacles
+are first held as hard ones (rho >= rho_floor = max(rho_min, 1e-3 rho_0), where U is
+finite, without the potential: the ``_hardened`` phase) and the full problem starts from
+that posture; otherwise from the obstacle-free posture; and from q0; the better result
+wins. The potential of a link has a kink where two features of a primitive are equally
+close to it (a forearm over a board, its wrist above the face and its elbow by the front
+edge); a minimum there is no KKT point and IPOPT cycles around it, so the runs with soft
+obstacles are watched (:class:`_IterateMonitor`): a run whose best iterate (feasible
+first, then the objective) has not improved for :data:`STALL_ITERATIONS` iterations is
+stopped and returns that iterate (``status = "no_descent"``).
+``Result.info["potential_clearances"]`` holds the smallest protected-link distance to each
+soft obstacle.
+
 Speed: the NLP of a task is built once per *task structure* (human, goal kinds and
 frames, hard flags, cost kinds and their joint sets, active joints, constraint counts,
-the protected links of hard obstacles) and reused for every task with that structure:
-targets, weights, tolerances, neutral and initial postures are NLP parameters
-(:class:`TaskNLP`), obstacle geometry is read at solve time. IPOPT starts from a cheap
-reaching posture (:meth:`TaskNLP.guess`: weighted least-norm Newton steps from q0, about
-20 % fewer iterations from the neutral posture) with options tuned for these small NLPs
-(:data:`_SPEED_OPTIONS`), and ``warm_start=<previous result>`` reuses that solution's
-slacks and multipliers (a neighbouring target then takes about three iterations).
+the protected links of hard and soft obstacles) and reused for every task with that
+structure: targets, weights, tolerances, neutral and initial postures are NLP parameters
+(:class:`TaskNLP`), obstacle geometry (and rho_0, eta, rho_min) is read at solve time.
+IPOPT starts from a cheap reaching posture (:meth:`TaskNLP.guess`: weighted least-norm
+Newton steps from q0, about 20 % fewer iterations from the neutral posture) with options
+tuned for these small NLPs (:data:`_SPEED_OPTIONS`), and ``warm_start=<previous
+result>`` reuses that solution's slacks and multipliers (a neighbouring target then takes
+about three iterations).
 ``compile = True`` generates C code for the NLP functions and compiles it with the system
 compiler, cached on disk by content (:func:`posture.casadi_model.compile_nlpsol`); with
-hard obstacles only the obstacle-free phase is compiled (the callback stays in Python).
+obstacles only the obstacle-free phase is compiled (the callbacks stay in Python).
 Measured in ``benchmarks/mi2004_strategies.py``.
 
 The entry point is :func:`solve_ipopt`; ``posture.solve(task, method="ipopt", ...)``
@@ -163,9 +192,9 @@ def task_structure(task: Task) -> tuple:
     """Hashable structure of a task: what its NLP's expression graph depends on.
 
     Two tasks of the same human with the same structure share one :class:`TaskNLP`. Hard
-    obstacles enter by their protected links' end points and row layout
-    (:func:`posture.casadi_terms.clearance_structure`); their geometry, poses, margins and
-    the time are read at solve time.
+    and soft obstacles enter by their protected links' end points and row layout
+    (:func:`posture.casadi_terms.clearance_structure`); their geometry, poses, margins,
+    rho_0, eta, rho_min and the time are read at solve time.
 
     Raises:
         SolverError: If a goal or cost term has no CasADi form.
@@ -210,7 +239,8 @@ class TaskNLP:
         block_scales: sqrt(k_b) of each entry of ``scaled_blocks``, (n_s, 1) (of p only).
         linear_eq: A_eq q - b_eq (= 0), (m_eq, 1).
         linear_in: A_in q - b_in (<= 0), (m_in, 1).
-        term_values: Unweighted value of each cost term, in task order.
+        term_values: Unweighted value of each cost term, in task order (an obstacle
+            potential's is its placeholder in ``u``).
         goal_residuals: Residual of each goal, in task order.
         q: The full posture as a function of x and p, (nq, 1).
         capsule_ends: End points of the links protected by hard obstacles, (6 L, 1) [m].
@@ -218,6 +248,15 @@ class TaskNLP:
             (:class:`posture.casadi_terms.ClearanceRows`, bound to a task's constraint by
             :meth:`bind`), or ``None`` without hard obstacles.
         has_clearance: Whether the task has hard obstacles.
+        u: Placeholders of the obstacle potentials' unweighted values U_k, (k, 1) SX, in
+            ``cost``, ``objective`` and ``term_values``; :meth:`solver` and
+            :meth:`function` put the potentials' callbacks of the capsule end points in
+            their place (:class:`posture.casadi_terms.FirasPotential`, bound by
+            :meth:`bind`).
+        potentials: The :class:`~posture.casadi_terms.FirasPotential` of each obstacle
+            potential (soft obstacles) among the cost terms.
+        has_potential: Whether the task has soft obstacles.
+        has_obstacles: Whether it has hard or soft obstacles (NumPy callbacks in the NLP).
     """
 
     def __init__(self, task: Task):
@@ -263,14 +302,24 @@ class TaskNLP:
             else:
                 soft += gp["weight"] * ca.dot(r, r)
         values, cost = [], ca.SX(0)
-        for term, cp in zip(task.bound_costs, cost_params, strict=True):
-            v = terms.cost_value(term, kin, cp)
+        # Soft obstacles: each potential's unweighted value is a placeholder symbol u_k,
+        # replaced by its callback of the capsule end points when an NLP is assembled.
+        placeholders, potential_layouts, potential_terms = [], [], []
+        for i, (term, cp) in enumerate(zip(task.bound_costs, cost_params, strict=True)):
+            if terms.is_obstacle_potential(term):
+                v = ca.SX.sym(f"cost{i}.potential")
+                placeholders.append(v)
+                potential_layouts.append(terms.clearance_layout(term))
+                potential_terms.append(i)
+            else:
+                v = terms.cost_value(term, kin, cp)
             values.append(v)
             cost += cp["weight"] * v
         q_sym = kin.q
         clearance = task.clearance
         layout = None if clearance is None else terms.clearance_layout(clearance)
         ends = ca.SX(0, 1) if layout is None else terms.capsule_ends(layout[0], kin)
+        potential_ends = [terms.capsule_ends(links, kin) for links, _ in potential_layouts]
         lin_eq = lin["a_eq"] @ q_sym - lin["b_eq"] if m_eq else ca.SX(0, 1)
         lin_in = lin["a_in"] @ q_sym - lin["b_in"] if m_in else ca.SX(0, 1)
 
@@ -291,8 +340,10 @@ class TaskNLP:
             lin_in,
             ends,
         ]
-        exprs += values + residuals
+        exprs += values + residuals + potential_ends
         exprs = ca.substitute(exprs, [q_sym], [q_full])
+        potential_ends = exprs[len(exprs) - len(potential_ends) :]
+        exprs = exprs[: len(exprs) - len(potential_ends)]
         (
             self.cost,
             self.soft,
@@ -329,6 +380,25 @@ class TaskNLP:
         self._ends_fun = ca.Function("capsule_ends", [self.x, self.p], [self.capsule_ends])
         # Kept alive here: CasADi calls back into this Python object.
         self._clearance_fn = None if self.clearance is None else self.clearance.function()
+        # Soft obstacles: U_k of the FIRAS potentials (posture.casadi_terms.FirasPotential)
+        # in place of the placeholders u_k of cost, objective and term_values.
+        self.u = ca.vertcat(*placeholders) if placeholders else ca.SX(0, 1)
+        self.potentials = tuple(terms.FirasPotential(lay) for lay in potential_layouts)
+        self._potential_terms = tuple(potential_terms)
+        self.has_potential = bool(self.potentials)
+        self.has_obstacles = self.has_clearance or self.has_potential
+        self._potential_ends_funs = tuple(
+            ca.Function(f"potential_ends{k}", [self.x, self.p], [e])
+            for k, e in enumerate(potential_ends)
+        )
+        self._potential_fns = tuple(
+            pot.function(f"obstacle_potential{k}") for k, pot in enumerate(self.potentials)
+        )
+        self.monitor = _IterateMonitor(self)
+        self._iteration_callbacks: list[Any] = []
+        self._hardened_fns = tuple(
+            pot.floor_rows.function(f"obstacle_rows{k}") for k, pot in enumerate(self.potentials)
+        )
         self._solvers: dict[Any, Any] = {}
         self._bounds: dict[str | None, tuple[np.ndarray, np.ndarray]] = {}
         self._guess_functions: dict[bool, Any] = {}
@@ -515,6 +585,8 @@ class TaskNLP:
         options: Mapping[str, Any] | None = None,
         compile: bool = False,
         clearance: bool = True,
+        potential: bool = True,
+        harden: bool = False,
     ) -> Any:
         """An IPOPT solver of min objective s.t. constraints, cached under ``name``.
 
@@ -526,15 +598,32 @@ class TaskNLP:
             extra: Extra parameters appended after p, (k, 1) SX, or ``None``.
             options: ``nlpsol`` options.
             compile: Compile the NLP functions to C (cached on disk); ignored with hard
-                obstacles, whose clearance rows are a Python callback.
+                obstacles or obstacle potentials, whose distances are a Python callback.
             clearance: Append the clearance rows of the hard obstacles (if any) after
                 ``constraints`` (bounds: :meth:`with_clearance`).
+            potential: The obstacle potentials (soft obstacles, if any) in place of their
+                placeholders ``u``; ``False`` sets them to zero: the problem without them.
+            harden: Append the obstacle potentials' rows rho - rho_floor [m] (>= 0,
+                bounds: :meth:`with_hardened`; ``FirasPotential.floor_rows``) after
+                ``constraints``, before the clearance rows: the soft obstacles as hard
+                ones (with ``potential=False``, a start for the soft problem with every
+                link outside their margins, where the potential is finite).
 
         Returns:
             The CasADi ``nlpsol`` function; its ``p`` is ``[p; extra]``.
         """
         rows = clearance and self.has_clearance
-        key = (name, mode, compile, rows, repr(sorted((options or {}).items())))
+        potentials = potential and self.has_potential
+        hardened = harden and self.has_potential
+        key = (
+            name,
+            mode,
+            compile,
+            rows,
+            potentials,
+            hardened,
+            repr(sorted((options or {}).items())),
+        )
         cached = self._solvers.get(key)
         if cached is not None:
             return cached
@@ -542,14 +631,29 @@ class TaskNLP:
         p = self.p if extra is None else ca.vertcat(self.p, extra)
         x = ca.vertcat(self.x, self.slacks(mode))
         opts = dict(options or {})
-        if rows:
+        if self.has_potential and not potentials:
+            objective, constraints = self._without_potentials([objective, constraints])
+        if rows or potentials or hardened:
             # The SX expressions become one function called in an MX graph, next to the
-            # clearance callback of the capsule end points.
-            base = ca.Function(f"{name}_base", [x, p], [objective, constraints])
-            xs, ps = ca.MX.sym("x", x.numel()), ca.MX.sym("p", p.numel())
-            f, g = base(xs, ps)
-            ends = self._ends_fun(xs[: self.active.size], ps[: self._nparams])
-            g = ca.vertcat(g, self._clearance_fn(ends))
+            # callbacks of the capsule end points (clearance rows, potentials).
+            xs, ps, (f, g) = self._embed(f"{name}_base", x, p, [objective, constraints], potentials)
+            n, m = self.active.size, self._nparams
+            if hardened:
+                # The potentials' own rows (with them, their callbacks share one pass).
+                pairs = zip(self._hardened_fns, self._potential_ends_funs, strict=True)
+                g = ca.vertcat(g, *(fn(ends(xs[:n], ps[:m])) for fn, ends in pairs))
+            if rows:
+                g = ca.vertcat(g, self._clearance_fn(self._ends_fun(xs[:n], ps[:m])))
+            if potentials:
+                # Soft obstacles: rank the iterates, stop a run stalled on a kink.
+                callback = _iteration_callback_class()(
+                    f"{name}_iterates", self.monitor, xs.numel(), g.numel(), ps.numel()
+                )
+                self._iteration_callbacks.append(callback)  # CasADi calls back into it
+                opts["iteration_callback"] = callback
+                # A pure barrier (rho_min = 0) is +inf inside a margin: IPOPT cuts such
+                # steps back; no warning for each.
+                opts["show_eval_warnings"] = False
             solver = ca.nlpsol(name, "ipopt", {"x": xs, "p": ps, "f": f, "g": g}, opts)
         elif compile:
             nlp = {"x": x, "p": p, "f": objective, "g": constraints}
@@ -559,6 +663,53 @@ class TaskNLP:
             solver = ca.nlpsol(name, "ipopt", nlp, opts)
         self._solvers[key] = solver
         return solver
+
+    def _without_potentials(self, exprs: Sequence[Any]) -> list[Any]:
+        """SX expressions with every obstacle potential's placeholder set to zero."""
+        ca = self._ca
+        zeros = ca.SX.zeros(self.u.numel())
+        return list(ca.substitute(list(exprs), [self.u], [zeros]))
+
+    def _embed(
+        self, name: str, x: Any, p: Any, exprs: Sequence[Any], potential: bool = True
+    ) -> tuple[Any, Any, list]:
+        """SX expressions of (x, p) and the placeholders ``u`` as MX of new symbols (xs, ps).
+
+        ``x`` and ``p`` start with :attr:`x` and :attr:`p` (slacks and extra parameters
+        may follow). Returns (xs, ps, the expressions with U_k(ends_k(xs, ps)) for u_k, or
+        0 without ``potential``).
+        """
+        ca = self._ca
+        base = ca.Function(name, [x, p, self.u], list(exprs))
+        xs, ps = ca.MX.sym("x", x.numel()), ca.MX.sym("p", p.numel())
+        n, m = self.active.size, self._nparams
+        if potential and self.has_potential:
+            pairs = zip(self._potential_fns, self._potential_ends_funs, strict=True)
+            u = ca.vertcat(*(fn(ends(xs[:n], ps[:m])) for fn, ends in pairs))
+        else:
+            u = ca.MX.zeros(self.u.numel())
+        return xs, ps, list(base.call([xs, ps, u]))
+
+    def function(self, name: str, inputs: Sequence[Any], outputs: Sequence[Any]) -> Any:
+        """``casadi.Function(name, inputs, outputs)`` of this NLP's SX expressions.
+
+        With obstacle potentials the outputs may hold their placeholders ``u``: the
+        function is then an MX graph that evaluates the potentials' callbacks (e.g. the
+        values of ``term_values`` at a solution).
+
+        Args:
+            name: Function name.
+            inputs: ``[x, p]``: the first starts with :attr:`x` (slacks may follow), the
+                second with :attr:`p` (extra parameters may follow).
+            outputs: SX expressions of the inputs (and ``u``).
+        """
+        ca = self._ca
+        if not self.has_potential:
+            return ca.Function(name, list(inputs), list(outputs))
+        if len(inputs) != 2:
+            raise SolverError("internal error: TaskNLP.function takes the inputs [x, p]")
+        xs, ps, outs = self._embed(f"{name}_base", inputs[0], inputs[1], outputs)
+        return ca.Function(name, [xs, ps], outs)
 
     def with_clearance(self, lbg: np.ndarray, ubg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Constraint bounds with the clearance rows appended: c = d - margin >= 1e-8 m.
@@ -574,10 +725,17 @@ class TaskNLP:
             np.concatenate([ubg, np.full(c, np.inf)]),
         )
 
+    def with_hardened(self, lbg: np.ndarray, ubg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Constraint bounds with the potentials' rows appended: rho - rho_floor >= 0 [m]."""
+        c = sum(potential.rows.count for potential in self.potentials)
+        return np.concatenate([lbg, np.zeros(c)]), np.concatenate([ubg, np.full(c, np.inf)])
+
     def bind(self, task: Task) -> None:
-        """Evaluate the clearance rows (if any) with ``task``'s obstacles."""
+        """Evaluate the clearance rows and obstacle potentials (if any) with ``task``'s."""
         if self.clearance is not None:
             self.clearance.bind(task.clearance)
+        for potential, i in zip(self.potentials, self._potential_terms, strict=True):
+            potential.bind(task.bound_costs[i])
 
 
 _FINGERPRINTS: weakref.WeakKeyDictionary[Any, str] = weakref.WeakKeyDictionary()
@@ -686,6 +844,8 @@ def _status(ev: Evaluation, run: _Run, max_iterations: int) -> str:
         return "max_iterations"
     if run.status in ("Search_Direction_Becomes_Too_Small", "Restoration_Failed"):
         return "no_descent"
+    if run.status == "User_Requested_Stop":  # stalled on a kink (_IterateMonitor)
+        return "no_descent"
     return "failed"
 
 
@@ -720,85 +880,101 @@ def _result(
 class _Strategy:
     """One strategy's solvers for a TaskNLP and the settings of a call.
 
-    Each phase exists with the clearance rows of hard obstacles (the task itself) and,
-    for tasks that have them, without (``clearance=False``, phase name ``<name>_free``):
-    the obstacle-free problem, a starting point for the full one (see
-    :func:`_solve_once`).
+    Each phase exists with the obstacles (the task itself: clearance rows of hard
+    obstacles, potentials of soft ones) and, for tasks that have them, without
+    (``obstacles=False``, phase name ``<name>_free``): the obstacle-free problem, a
+    starting point for the full one (see :func:`_solve_once`).
     """
 
     def __init__(self, nlp: TaskNLP, settings: Mapping[str, Any]):
         self.nlp = nlp
         self.settings = settings
         self.requested_compile = bool(settings["compile"])
-        # The clearance rows of hard obstacles are a Python callback: no C code for them.
-        self.compile = self.requested_compile and not nlp.has_clearance
+        # The obstacles' distances are a Python callback: no C code for them.
+        self.compile = self.requested_compile and not nlp.has_obstacles
         self.opts = _ipopt_options(settings)
 
-    def _phase(self, name: str, build: Any, clearance: bool = True) -> _Phase:
+    def _phase(
+        self, name: str, build: Any, obstacles: bool = True, hardened: bool = False
+    ) -> _Phase:
         """The phase ``name``, built by ``build()`` on first use and cached in the NLP."""
-        rows = clearance and self.nlp.has_clearance
-        compile = self.compile if rows else self.requested_compile
-        key = ("phase", name, rows, compile, repr(sorted(self.opts.items())))
+        full = obstacles and self.nlp.has_obstacles
+        hardened = hardened and self.nlp.has_potential
+        compile = self.compile if full or hardened else self.requested_compile
+        key = ("phase", name, full, hardened, compile, repr(sorted(self.opts.items())))
         phase = self.nlp._solvers.get(key)
         if phase is None:
             phase = self.nlp._solvers[key] = build()
         return phase
 
     def _build(
-        self, name: str, f: Any, mode: str | None, extra: Any = None, clearance: bool = True
+        self,
+        name: str,
+        f: Any,
+        mode: str | None,
+        extra: Any = None,
+        obstacles: bool = True,
+        hardened: bool = False,
     ) -> _Phase:
+        """A phase: with the obstacles, without them (``_free``), or soft ones as hard.
+
+        ``hardened``: the soft obstacles' rows as constraints, no potential (``_hardened``).
+        """
         nlp = self.nlp
-        rows = clearance and nlp.has_clearance
+        hardened = hardened and nlp.has_potential
+        full = obstacles and nlp.has_obstacles and not hardened
+        rows = (obstacles or hardened) and nlp.has_clearance
         mode = mode if nlp.has_hard else None
         g, lbg, ubg = nlp.constraints(mode)
+        if hardened:
+            lbg, ubg = nlp.with_hardened(lbg, ubg)
         if rows:
             lbg, ubg = nlp.with_clearance(lbg, ubg)
-        label = name if rows or not nlp.has_clearance else f"{name}_free"
-        compile = self.compile if rows else self.requested_compile
-        solver = nlp.solver(
-            label,
-            f,
-            g,
-            mode=mode,
-            extra=extra,
-            options=self.opts,
-            compile=compile,
-            clearance=rows,
-        )
+        label = name if full or not nlp.has_obstacles else f"{name}_free"
+        if hardened:
+            label = f"{name}_hardened"
+        compile = self.compile if full or hardened else self.requested_compile
+        kwargs = {
+            "mode": mode,
+            "extra": extra,
+            "compile": compile,
+            "clearance": rows,
+            "potential": full,
+            "harden": hardened,
+        }
+        solver = nlp.solver(label, f, g, options=self.opts, **kwargs)
 
         def warm() -> Any:
             opts = {**self.opts, **_WARM_START_OPTIONS}
-            return nlp.solver(
-                f"{label}_warm",
-                f,
-                g,
-                mode=mode,
-                extra=extra,
-                options=opts,
-                compile=compile,
-                clearance=rows,
-            )
+            return nlp.solver(f"{label}_warm", f, g, options=opts, **kwargs)
 
         lbx, ubx = nlp.bounds(mode)
-        return _Phase(label, solver, mode, lbx, ubx, lbg, ubg, warm)
+        monitored = full and nlp.has_potential
+        return _Phase(label, solver, mode, lbx, ubx, lbg, ubg, warm, monitored)
 
-    def constrained(self, clearance: bool = True) -> _Phase:
-        """DIS-CONS: the objective subject to the (lifted) hard goals."""
+    def constrained(self, obstacles: bool = True, hardened: bool = False) -> _Phase:
+        """DIS-CONS: the objective subject to the (lifted) hard goals.
+
+        ``obstacles=False``: without the obstacles; ``hardened``: the soft obstacles as
+        hard ones (see :meth:`_build`).
+        """
+        nlp = self.nlp
         return self._phase(
             "constrained",
-            lambda: self._build("constrained", self.nlp.objective, "ball", clearance=clearance),
-            clearance,
+            lambda: self._build("constrained", nlp.objective, "ball", None, obstacles, hardened),
+            obstacles,
+            hardened,
         )
 
-    def distance(self, clearance: bool = True) -> _Phase:
+    def distance(self, obstacles: bool = True) -> _Phase:
         """Phase 1 of CONS-DOT: the squared hard-goal distance alone."""
         return self._phase(
             "distance",
-            lambda: self._build("distance", self.nlp.distance, None, clearance=clearance),
-            clearance,
+            lambda: self._build("distance", self.nlp.distance, None, obstacles=obstacles),
+            obstacles,
         )
 
-    def weighted(self, clearance: bool = True) -> _Phase:
+    def weighted(self, obstacles: bool = True, hardened: bool = False) -> _Phase:
         """MOO: objective + mu * ||t||^2 with t = r_h(x), mu a parameter after p.
 
         The same function as objective + mu * distance; writing the residuals as
@@ -811,11 +987,11 @@ class _Strategy:
         def build() -> _Phase:
             mu = nlp._ca.SX.sym("distance_weight")
             if not nlp.has_hard:
-                return self._build("weighted", nlp.objective, None, mu, clearance=clearance)
+                return self._build("weighted", nlp.objective, None, mu, obstacles, hardened)
             f = nlp.objective + mu * nlp._ca.dot(nlp.t, nlp.t)
-            return self._build("weighted", f, "reach", mu, clearance=clearance)
+            return self._build("weighted", f, "reach", mu, obstacles, hardened)
 
-        return self._phase("weighted", build, clearance)
+        return self._phase("weighted", build, obstacles, hardened)
 
     def nested(self, bounded: bool = False) -> _Nested:
         """DOT-DOT: the inner projection and the outer IPOPT, cached per TaskNLP."""
@@ -849,6 +1025,7 @@ class _Phase:
     lbg: np.ndarray
     ubg: np.ndarray
     warm_solver: Any = None  # () -> the solver with warm-start options (built on demand)
+    monitored: bool = False  # iterates ranked by TaskNLP.monitor (soft obstacles)
 
     def run(
         self,
@@ -883,11 +1060,21 @@ def _run(
     # Positional inputs of nlpsol: x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0; the
     # outputs: x, f, g, lam_x, lam_g, lam_p (cheaper than keyword dictionaries).
     lam_x0, lam_g0 = args.get("lam_x0", []), args.get("lam_g0", [])
-    out = solver.call([x0, p, phase.lbx, phase.ubx, phase.lbg, phase.ubg, lam_x0, lam_g0])
+    monitor = nlp.monitor if phase.monitored else None
+    if monitor is not None:
+        monitor.start()
+    try:
+        out = solver.call([x0, p, phase.lbx, phase.ubx, phase.lbg, phase.ubg, lam_x0, lam_g0])
+    finally:
+        best = None if monitor is None else monitor.finish()
     stats = solver.stats()
     n = nlp.active.size
     x_all = out[0].full().reshape(-1)
     lo, hi = nlp.bounds()
+    success = bool(stats.get("success", False))
+    if not success and best is not None and monitor.better(best, x_all):  # type: ignore[union-attr]
+        # A run that did not converge (a kink of the potential): its best iterate.
+        x_all = best
     state = {
         "phase": phase.name,
         "x": x_all,
@@ -898,10 +1085,116 @@ def _run(
         x=np.clip(x_all[:n], lo, hi),
         iterations=int(stats.get("iter_count", 0)),
         status=str(stats.get("return_status", "unknown")),
-        success=bool(stats.get("success", False)),
+        success=success,
         state=state,
         phase=phase.name,
     )
+
+
+#: Iterations without a better iterate after which :class:`_IterateMonitor` stops a run.
+STALL_ITERATIONS = 40
+
+
+class _IterateMonitor:
+    """The best iterate of an IPOPT run with soft obstacles, by the solver's own ranking.
+
+    The FIRAS potential of a link is a function of the link's distance to each primitive,
+    which has a kink where two features of the primitive are equally close (a forearm over
+    a board, its wrist above the face and its elbow by the front edge). A minimum on such
+    a kink is no KKT point for IPOPT: it cycles between the two sides until
+    ``max_iterations``, and its last iterate may be infeasible. An IPOPT iteration callback
+    ranks every iterate as the results are ranked (:func:`_rank`: feasible first, then the
+    objective, else the violation) and stops the run (``User_Requested_Stop``) once its
+    best iterate has not been bettered for :data:`STALL_ITERATIONS` iterations; a run that
+    did not converge returns its best iterate. Active only within :func:`_run` of a
+    monitored phase, for the task bound by :meth:`bind` (multi-objective solves are not
+    monitored).
+    """
+
+    def __init__(self, nlp: TaskNLP):
+        self._nlp = weakref.ref(nlp)
+        self.task: Task | None = None
+        self.q0: np.ndarray | None = None
+        self.active = False
+        self._best: np.ndarray | None = None
+        self._key: tuple[bool, float] | None = None
+        self._since = 0
+
+    def bind(self, task: Task, q0: np.ndarray) -> None:
+        """Rank the iterates of the coming runs for ``task`` started at ``q0``."""
+        self.task, self.q0 = task, np.asarray(q0, dtype=float)
+
+    def start(self) -> None:
+        """A run begins."""
+        self.active = self.task is not None
+        self._best, self._key, self._since = None, None, 0
+
+    def finish(self) -> np.ndarray | None:
+        """A run ended: its best iterate (all variables), or None."""
+        self.active = False
+        return self._best
+
+    def _key_of(self, x_all: np.ndarray) -> tuple[bool, float]:
+        nlp = self._nlp()
+        assert nlp is not None and self.task is not None and self.q0 is not None
+        lo, hi = nlp.bounds()
+        x = np.clip(x_all[: nlp.active.size], lo, hi)
+        return _rank(self.task, nlp.full(x, self.q0))
+
+    def better(self, x_all: np.ndarray, than: np.ndarray) -> bool:
+        """Whether iterate ``x_all`` ranks before ``than``."""
+        return self._key_of(x_all) < self._key_of(than)
+
+    def observe(self, x_all: np.ndarray) -> bool:
+        """Record an iterate; True asks IPOPT to stop (a stalled run)."""
+        if not self.active:
+            return False
+        key = self._key_of(x_all)
+        best = self._key
+        if (
+            best is None
+            or key[0] < best[0]
+            or (key[0] == best[0] and key[1] < best[1] - 1e-9 * abs(best[1]))
+        ):
+            self._best, self._key, self._since = np.array(x_all, dtype=float), key, 0
+            return False
+        self._since += 1
+        return self._since >= STALL_ITERATIONS
+
+
+@functools.cache
+def _iteration_callback_class() -> type:
+    """The CasADi iteration callback class of :class:`_IterateMonitor`."""
+    ca = require_casadi()
+
+    class IterationCallback(ca.Callback):  # type: ignore[misc]
+        """Inputs: the nlpsol outputs (x, f, g, lam_x, lam_g, lam_p); output: 1 stops."""
+
+        def __init__(self, name: str, monitor: _IterateMonitor, nx: int, ng: int, np_: int):
+            ca.Callback.__init__(self)
+            self.monitor, self.sizes = monitor, (nx, 1, ng, nx, ng, np_)
+            self.construct(name, {})
+
+        def get_n_in(self) -> int:
+            return ca.nlpsol_n_out()
+
+        def get_n_out(self) -> int:
+            return 1
+
+        def get_name_in(self, i: int) -> str:
+            return ca.nlpsol_out(i)
+
+        def get_name_out(self, i: int) -> str:
+            return "stop"
+
+        def get_sparsity_in(self, i: int) -> Any:
+            return ca.Sparsity.dense(self.sizes[i], 1)
+
+        def eval(self, arg: Sequence[Any]) -> list[Any]:
+            stop = self.monitor.observe(np.array(arg[0], dtype=float).reshape(-1))
+            return [ca.DM(1.0 if stop else 0.0)]
+
+    return IterationCallback
 
 
 class _Nested:
@@ -962,12 +1255,19 @@ class _Nested:
             options=strategy.opts,
             compile=strategy.requested_compile,
             clearance=False,
+            potential=False,
         )
         penalty = 1e3 * ca.sumsqr(ca.fmax(nlp.hard, 0.0))
         f = nlp.objective + penalty
-        self._f = ca.Function(
-            "f", [nlp.x, nlp.p], [f, ca.gradient(f, nlp.x), ca.hessian(f, nlp.x)[0]]
-        )
+        if nlp.has_potential:
+            # Soft obstacles: the potentials' callbacks in an MX graph, differentiated
+            # through their analytic gradients and Hessians.
+            xs, ps, (fm,) = nlp._embed("nested_f", nlp.x, nlp.p, [f])
+            self._f = ca.Function("f", [xs, ps], [fm, ca.gradient(fm, xs), ca.hessian(fm, xs)[0]])
+        else:
+            self._f = ca.Function(
+                "f", [nlp.x, nlp.p], [f, ca.gradient(f, nlp.x), ca.hessian(f, nlp.x)[0]]
+            )
         lam = ca.SX.sym("lam", self.n_blocks)
         self._g = ca.Function(
             "g",
@@ -1228,7 +1528,8 @@ def solve_ipopt(
 
     Args:
         task: The task (every goal and cost kind of posture has a CasADi form; hard
-            obstacles become clearance constraints, soft obstacles are not supported).
+            obstacles become clearance constraints, soft obstacles their FIRAS potential
+            in the objective).
         q0: Start posture within limits, (nq,) [rad or m]; joints outside the task's
             active set keep these values. IPOPT is warm-started from it.
         strategy: ``"constrained"`` (DIS-CONS), ``"weighted"`` (MOO),
@@ -1239,7 +1540,7 @@ def solve_ipopt(
             not reached from q0), ``seed`` (0), ``tolerance`` (1e-9, IPOPT's ``tol``),
             ``distance_weight`` (1e7 [1/m^2], ``weighted`` only), ``hessian``
             (``"exact"`` or ``"limited-memory"``), ``compile`` (false, true or
-            ``"auto"``: compile the NLP to C with the system compiler; with hard obstacles
+            ``"auto"``: compile the NLP to C with the system compiler; with obstacles
             only the obstacle-free phase), ``linear_solver`` (``"mumps"``),
             ``initial_guess`` (true: start ``constrained`` and ``weighted`` from
             :meth:`TaskNLP.guess`, unless ``warm_start`` is given),
@@ -1255,9 +1556,10 @@ def solve_ipopt(
         ``"ipopt"``, ``info`` holds the strategy, IPOPT's return status of each phase and
         the start that won; with hard obstacles also ``clear``, ``clearances`` (smallest
         distance per obstacle [m]) and ``clearance_multipliers`` (per constraint row,
-        d(objective)/d(margin), 0 for rows that are clear). An unreachable hard goal (or
-        an obstacle that cannot be cleared) gives ``status = "infeasible"`` and the best
-        compromise, never an exception.
+        d(objective)/d(margin), 0 for rows that are clear); with soft obstacles
+        ``potential_clearances`` (smallest protected-link distance to each soft obstacle
+        [m]). An unreachable hard goal (or an obstacle that cannot be cleared) gives
+        ``status = "infeasible"`` and the best compromise, never an exception.
 
     Raises:
         InvalidInput: Unknown strategy or option, or a bad option value.
@@ -1271,12 +1573,13 @@ def solve_ipopt(
         raise InvalidInput(f"q0: expected {task.human.nq} values, got shape {q0.shape}")
     nlp = task_nlp(task)
     nlp.bind(task)
+    nlp.monitor.bind(task, q0)
     warm = _warm_state(settings.pop("warm_start"), nlp)
     run_strategy = _Strategy(nlp, settings)
     p = nlp.parameters(task, q0, check=False)
     lbx, ubx = nlp.bounds()
     x_start = np.clip(q0[nlp.active], lbx, ubx)
-    count = int(settings["starts"]) if nlp.has_hard or nlp.has_clearance else 1
+    count = int(settings["starts"]) if nlp.has_hard or nlp.has_obstacles else 1
     best: tuple | None = None
     total = 0
     phases: list[dict[str, Any]] = []
@@ -1308,7 +1611,40 @@ def solve_ipopt(
     }
     if nlp.has_clearance:
         info.update(_clearance_info(task, ev, run))
+    if nlp.has_potential:
+        info["potential_clearances"] = _potential_clearances(task, ev.q)
     return _result(task, ev, total, time.perf_counter() - t0, status, info)
+
+
+def _potentials(task: Task) -> list[Any]:
+    """The task's obstacle potentials (soft obstacles) among its bound cost terms."""
+    return [term for term in task.bound_costs if terms.is_obstacle_potential(term)]
+
+
+def _potential_value(task: Task, q: np.ndarray) -> float:
+    """Unweighted sum of the task's obstacle potentials at q (0: every link beyond rho_0)."""
+    kin = task.kinematics(q)
+    return float(sum(term.value(kin) for term in _potentials(task)))
+
+
+def _inside_soft_margin(task: Task, q: np.ndarray) -> bool:
+    """Whether a protected link is inside the margin of a soft obstacle at q (rho < 0)."""
+    kin = task.kinematics(q)
+    for term in _potentials(task):
+        clearances = term.clearances(kin)
+        if any(clearances[o.name] < o.margin for o in term.obstacles):
+            return True
+    return False
+
+
+def _potential_clearances(task: Task, q: np.ndarray) -> dict[str, float]:
+    """Smallest protected-link distance to each soft obstacle at q [m], by name."""
+    kin = task.kinematics(q)
+    out: dict[str, float] = {}
+    for term in _potentials(task):
+        for name, distance in term.clearances(kin).items():
+            out[name] = min(out.get(name, np.inf), float(distance))
+    return out
 
 
 def _clearance_info(task: Task, ev: Evaluation, run: _Run) -> dict[str, Any]:
@@ -1360,14 +1696,17 @@ def _solve_once(
 ) -> tuple[_Run, int, list[dict[str, Any]]]:
     """One start of a strategy: the final run, total iterations, and a log per phase.
 
-    With hard obstacles, ``constrained`` and ``weighted`` first solve the obstacle-free
-    problem (compiled if asked, a few milliseconds). If its posture keeps every margin it
+    With obstacles, ``constrained`` and ``weighted`` first solve the obstacle-free
+    problem (compiled if asked, a few milliseconds). If its posture keeps every margin of
+    the hard obstacles and leaves every protected link beyond rho_0 of the soft ones, it
     is a solution of the full problem (the clearance rows are inactive there, with zero
-    multipliers). Otherwise the full problem is solved from that posture and from x0, and
-    the better feasible result wins: the obstacle-free posture puts the end effector next
-    to the goal (the start the projection method also tries), x0 keeps the links on the
-    side of the obstacles they start on. ``feasibility_first`` minimises the distance
-    without the obstacles, then solves the full ``constrained`` problem from there.
+    multipliers, and the potentials are zero, the least they can be, so a local minimum
+    without them is one with them). Otherwise the full problem is solved from that
+    posture and from x0, and the better feasible result wins: the obstacle-free posture
+    puts the end effector next to the goal (the start the projection method also tries),
+    x0 keeps the links on the side of the obstacles they start on. ``feasibility_first``
+    minimises the distance without the obstacles, then solves the full ``constrained``
+    problem from there.
     """
     nlp = st.nlp
     log: list[dict[str, Any]] = []
@@ -1381,7 +1720,7 @@ def _solve_once(
     if strategy in ("constrained", "weighted") and st.settings["initial_guess"] and not state:
         predicted = _predicted_start(task, q0, x0)
         guessed = nlp.guess(x0, p, st.requested_compile) if predicted is None else predicted
-    if strategy in ("constrained", "weighted") and nlp.has_clearance:
+    if strategy in ("constrained", "weighted") and nlp.has_obstacles:
         extra = float(st.settings["distance_weight"]) if strategy == "weighted" else ()
         phase = getattr(st, strategy)
         full = phase()
@@ -1391,10 +1730,18 @@ def _solve_once(
             runs.append(record(full.run(nlp, x0, p, extra, state=state)))
             if not _rank(task, nlp.full(runs[0].x, q0))[0]:
                 return runs[0], runs[0].iterations, log
-        free = record(phase(clearance=False).run(nlp, guessed, p, extra))
-        if _hard_reached(task.evaluate(nlp.full(free.x, q0))):
+        free = record(phase(obstacles=False).run(nlp, guessed, p, extra))
+        q_free = nlp.full(free.x, q0)
+        if _hard_reached(task.evaluate(q_free)) and _potential_value(task, q_free) == 0.0:
             return _with_zero_clearance(free, full.name, nlp), _iterations(log), log
-        runs.append(record(full.run(nlp, free.x, p, extra)))
+        start = free.x
+        if nlp.has_potential and _inside_soft_margin(task, q_free):
+            # A link of the obstacle-free posture is inside a soft obstacle's margin, where
+            # the FIRAS barrier is finite only by its rho_min continuation and a minimum
+            # found from there may stay inside: start from the soft obstacles held as
+            # hard ones instead, every link outside their margins.
+            start = record(phase(hardened=True).run(nlp, free.x, p, extra)).x
+        runs.append(record(full.run(nlp, start, p, extra)))
         if not state:
             runs.append(record(full.run(nlp, x0, p, extra)))
         best = min(runs, key=lambda r: _rank(task, nlp.full(r.x, q0)))
@@ -1408,10 +1755,10 @@ def _solve_once(
         # y*(z) in the outer problem); if it fails, the inner problem holds the limits
         # itself, robust when the unlimited projection lands far outside them.
         run, total = None, 0
-        if nlp.has_clearance:
+        if nlp.has_obstacles:
             # From the obstacle-free optimum: the outer problem then starts next to the
             # goal, as the other strategies' first run.
-            free = record(st.constrained(clearance=False).run(nlp, x0, p))
+            free = record(st.constrained(obstacles=False).run(nlp, x0, p))
             total, x0 = free.iterations, free.x
         for bounded in (False, True):
             nested = st.nested(bounded)
@@ -1450,9 +1797,14 @@ def _solve_once(
         if np.any(task.hard_constraints(nlp.full(x, q0))[0] > 0.0):
             # The distance alone, without the obstacles (as the projection method's
             # feasibility phase); the constrained phase then holds every constraint.
-            first = record(st.distance(clearance=False).run(nlp, x, p))
+            first = record(st.distance(obstacles=False).run(nlp, x, p))
             total += first.iterations
             x = first.x
+            if nlp.has_potential and _inside_soft_margin(task, nlp.full(x, q0)):
+                # As for constrained: not from inside a soft obstacle's margin.
+                hardened = record(st.constrained(hardened=True).run(nlp, x, p))
+                total += hardened.iterations
+                x = hardened.x
     if strategy == "constrained":
         x = guessed
     run = record(st.constrained().run(nlp, x, p, state=state))
@@ -1490,7 +1842,7 @@ def _with_zero_clearance(run: _Run, name: str, nlp: TaskNLP) -> _Run:
     """
     state = None
     if run.state is not None:
-        c = nlp.clearance.count  # type: ignore[union-attr]
+        c = 0 if nlp.clearance is None else nlp.clearance.count
         lam_g = np.concatenate([run.state["lam_g"], np.zeros(c)])
         state = {**run.state, "phase": name, "lam_g": lam_g}
     return dataclasses.replace(run, state=state, phase=name)

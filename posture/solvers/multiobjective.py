@@ -125,7 +125,7 @@ class _Scalarised:
             compile=bool(settings["compile"]),
         )
         x_all = ca.vertcat(nlp.x, nlp.slacks(self.mode))
-        self._values = ca.Function("values", [x_all, nlp.p], [self.values_expr])
+        self._values = nlp.function("values", [x_all, nlp.p], [self.values_expr])
         self.lbx, self.ubx = nlp.bounds(self.mode)
         self._ubg_base = ubg
 
