@@ -254,3 +254,22 @@ def test_newton_merit_gradient_and_hessian():
     _, _, hy = exact(y, hessian=True)
     h_fd = finite_difference(lambda z: exact(z)[1], y, h=1e-7)
     np.testing.assert_allclose(hy, h_fd, atol=1e-4 * np.abs(h_fd).max())
+
+
+def test_soft_obstacles_start_from_the_hardened_solution() -> None:
+    """From neutral the soft shelf's barrier is crossed into a poorer basin (objective
+    3.37); the solution with the obstacles held hard is a start on the right side (2.62,
+    IPOPT's optimum)."""
+    import dataclasses
+
+    from posture.solvers.zhao_badler import _hardened_start
+
+    task = Task.from_toml("reach_past_shelf_edge")
+    soft = task.replace(obstacles=tuple(dataclasses.replace(o, hard=False) for o in task.obstacles))
+    assert _hardened_start(task, task.initial, 500, 1e-7) is None  # nothing soft
+    held = _hardened_start(soft, soft.initial, 500, 1e-7)
+    assert held is not None and held.reached and held.info["clear"]
+    result = solve(soft, method="projection")
+    assert result.reached and result.limits_held(tol=0.0)
+    assert result.objective < 2.7  # 3.37 from the neutral start alone
+    assert result.objective <= soft.evaluate(held.q).objective + 1e-9
