@@ -11,6 +11,7 @@ import pytest
 
 from posture.exceptions import FrameNotFound, HumanModelError, SolverError, SolverNotAvailable
 from posture.humans import example_robot_data_file, load_human
+from tests.utils import one_dof_chain
 
 ca = pytest.importorskip("casadi", reason="method 'ipopt' is an optional extra (posture[ipopt])")
 
@@ -40,40 +41,13 @@ def _iowa15() -> pin.Model:
     return load_human("iowa15").model
 
 
-def _prismatic_chain() -> pin.Model:
-    """Every one-DOF joint type in one chain, with masses, offsets and a frame."""
-    model = pin.Model()
-    rng = np.random.default_rng(7)
-    joints = [
-        pin.JointModelPX(),
-        pin.JointModelRY(),
-        pin.JointModelPrismaticUnaligned(np.array([1.0, 2.0, -2.0]) / 3.0),
-        pin.JointModelRevoluteUnaligned(np.array([0.0, 0.6, 0.8])),
-        pin.JointModelPZ(),
-        pin.JointModelRX(),
-        pin.JointModelPY(),
-        pin.JointModelRZ(),
-    ]
-    parent = 0
-    for i, joint in enumerate(joints):
-        placement = pin.SE3(pin.rpy.rpyToMatrix(*rng.normal(size=3)), rng.normal(size=3) * 0.2)
-        parent = model.addJoint(parent, joint, placement, f"j{i}")
-        model.addJointFrame(parent)
-        inertia = pin.Inertia(1.0 + i, rng.normal(size=3) * 0.1, np.eye(3) * 0.01)
-        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
-    model.addFrame(
-        pin.Frame("tip", parent, 0, pin.SE3(np.eye(3), np.array([0.1, 0.0, 0.05])), pin.OP_FRAME)
-    )
-    return model
-
-
 MODELS = {
     "full_body": lambda: load_human("full_body").model,
     "female_p5": lambda: load_human("full_body", preset="female_p5").model,
     "iowa15": _iowa15,
     "ur5": _ur5,
     "ur5_free_flyer": _ur5_free_flyer,
-    "all_one_dof_joints": _prismatic_chain,
+    "all_one_dof_joints": one_dof_chain,
 }
 
 

@@ -34,6 +34,7 @@ import numpy as np
 from posture.exceptions import HumanModelError, InvalidInput
 from posture.goals.goal import as_vector, skew
 from posture.humans import Human, Kinematics
+from posture.jit import jit as _jit
 from posture.obstacles.compound import Obstacle
 from posture.obstacles.primitives import (
     SegmentDistance,
@@ -41,18 +42,6 @@ from posture.obstacles.primitives import (
     kernel_parameters,
     segment_distance_rows,
 )
-
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a dependency; NumPy pairs otherwise
-    numba = None
-
-
-def _jit(fn):  # noqa: ANN001, ANN202
-    if numba is None:  # pragma: no cover
-        return fn
-    return numba.njit(cache=True, fastmath=False, error_model="numpy")(fn)
-
 
 #: Uniform body density of the radius rule [kg/m^3] (1.05 g/cm^3).
 BODY_DENSITY = 1050.0

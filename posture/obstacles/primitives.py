@@ -67,6 +67,8 @@ from scipy.optimize import brentq
 from posture.exceptions import InvalidInput
 from posture.goals.goal import as_vector
 from posture.goals.orientation import as_rotation
+from posture.jit import jit as _jit
+from posture.jit import numba
 from posture.validation import finite_number as _number
 
 _TINY = 1e-15
@@ -1181,21 +1183,11 @@ def _exponent(value: Any) -> int:
 # the tests; primitives without a kernel (cylinder, cone, envelopes) are answered by their
 # Python methods row by row.
 
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a dependency; Python rows otherwise
-    numba = None
 
 #: Kernel code of the primitive kinds the compiled rows cover.
 _KERNEL_KINDS = {"point": 0, "sphere": 1, "half_space": 2, "plane": 3, "box": 4}
 #: Feature names by the kernels' feature code.
 _FEATURES = ("point", "surface", "face", "edge", "vertex", "inside")
-
-
-def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
-    if numba is None:  # pragma: no cover
-        return fn
-    return numba.njit(cache=True, fastmath=False, error_model="numpy")(fn)
 
 
 @_jit

@@ -47,6 +47,7 @@ import numpy as np
 from posture.goals import Goal, LineGoal, PlaneGoal, PositionGoal, RegionGoal
 from posture.obstacles.links import add_point_curvature
 from posture.solvers.compiled import NewtonResult
+from posture.solvers.compiled import projected_newton as compiled_projected_newton
 from posture.solvers.projection import (
     LinearConstraints,
     ProjectionOptions,
@@ -788,8 +789,6 @@ class NewtonMerit:
 #: STALL_DECREASE (1 + |f|) over the last STALL_WINDOW iterations.
 STALL_WINDOW = 10
 STALL_DECREASE = 1e-5
-#: Most merit evaluations of one line search of :func:`projected_newton`.
-LINE_SEARCH_TRIALS = 12
 #: :func:`solve_with_multipliers_newton` gives up (infeasible) when an inner solve stalls
 #: with a hard goal farther than this many tolerances (5 cm for a 0.1 mm reach).
 GIVE_UP = 500.0
@@ -837,84 +836,15 @@ def projected_newton(
 
     The same iteration (Bertsekas's eps-active bounds fixed, every other bound released,
     the step taken along the projected arc with Armijo backtracking and quadratic
-    interpolation, Powell's delta1), with three changes for the generic merit: the
-    direction comes from ``merit.direction`` when the merit has one
-    (:meth:`NewtonMerit.direction`); steps are scaled to at most ``merit.max_step`` per
-    joint; and the solve stops (``no_descent``) when the merit fell by less than
-    :data:`STALL_DECREASE` (1 + |f|) over :data:`STALL_WINDOW` iterations, which happens
-    when the iterate creeps along a kink (a link pressed against an obstacle's edge).
-
-    Args:
-        merit: ``merit(x, hessian) -> (f, g, h)`` with ``lower``, ``upper``,
-            ``evaluations``.
-        x0: Start (n,); clipped to the bounds.
-        max_iterations: Most iterations.
-        gtol: Kuhn-Tucker tolerance on the projected gradient.
-        delta1: Sufficient-decrease constant.
-
-    Returns:
-        The final point and why the method stopped.
+    interpolation, Powell's delta1), with the generic merit's direction
+    (:meth:`NewtonMerit.direction`) and step bound (``merit.max_step`` per joint), and a
+    stop (``no_descent``) when the merit fell by less than :data:`STALL_DECREASE`
+    (1 + |f|) over :data:`STALL_WINDOW` iterations, which happens when the iterate creeps
+    along a kink (a link pressed against an obstacle's edge).
     """
-    direction = getattr(merit, "direction", None)
-    lo, hi = merit.lower, merit.upper
-    x = np.clip(x0, lo, hi)
-    f, g, h = merit(x, hessian=True)
-    status = "max_iterations"
-    it = 0
-    history = [f]
-    while True:
-        pg = np.clip(x - g, lo, hi) - x
-        pgn = math.sqrt(float(pg @ pg))
-        if pgn <= gtol:
-            status = "kkt"
-            break
-        if it >= max_iterations:
-            break
-        eps = min(1e-3, pgn)
-        binding = ((x <= lo + eps) & (g > 0.0)) | ((x >= hi - eps) & (g < 0.0))
-        s = direction(h, g, ~binding) if direction is not None else _newton_step(h, g, ~binding)
-        cap = getattr(merit, "max_step", math.inf)
-        top = float(np.abs(s).max(initial=0.0))
-        if top > cap:
-            s *= cap / top
-        found = None
-        gamma = 1.0
-        slope = float(g @ s)
-        for trial in range(LINE_SEARCH_TRIALS):
-            xt = np.clip(x + gamma * s, lo, hi)
-            ft, gt, ht = merit(xt, hessian=trial == 0)
-            decrease = float(g @ (xt - x))
-            if decrease < 0.0 and ft <= f + delta1 * decrease:
-                found = (xt, ft, gt, ht)
-                break
-            # Quadratic model along the arc through f(0), its slope and f(gamma).
-            denom = 2.0 * (ft - f - slope * gamma)
-            trial_gamma = -slope * gamma * gamma / denom if denom > 0.0 else 0.5 * gamma
-            gamma = min(max(trial_gamma, 0.1 * gamma), 0.5 * gamma)
-            if gamma < 1e-12:
-                break
-        it += 1
-        if found is None:
-            status = "no_descent"
-            break
-        moved = float(np.abs(found[0] - x).max())
-        gained = f - found[1]
-        x, f, g, h = found
-        if h is None:
-            f, g, h = merit(x, hessian=True)
-        # Rounding-level progress: the projected gradient cannot get below gtol here.
-        if moved <= 1e-12 * (1.0 + float(np.abs(x).max())) or gained <= 1e-15 * (1.0 + abs(f)):
-            status = "kkt" if pgn <= 1e3 * gtol else "no_descent"
-            break
-        # Creeping along a kink of the merit: Newton's iterations either converge or move;
-        # these do neither.
-        history.append(f)
-        if len(history) > STALL_WINDOW and history[-STALL_WINDOW - 1] - f <= STALL_DECREASE * (
-            1.0 + abs(f)
-        ):
-            status = "no_descent"
-            break
-    return NewtonResult(x, f, g, status, it, merit.evaluations)
+    return compiled_projected_newton(
+        merit, x0, max_iterations, gtol, delta1, STALL_WINDOW, STALL_DECREASE, _newton_step
+    )
 
 
 def _estimate_newton_multipliers(merit: NewtonMerit, x: np.ndarray, cutoff: float) -> None:

@@ -36,6 +36,7 @@ import pinocchio as pin
 
 from posture.costs import DiscomfortCost, EffortCost
 from posture.goals import PositionGoal
+from posture.jit import numba
 from posture.solvers import native
 from posture.task import Task
 
@@ -156,7 +157,7 @@ class CompiledTask:
         chains, goal table and work buffers are built once per (human, goals, variables)
         and kept in ``human.solver_cache``; only the fixed joint values and targets change.
         """
-        if native.numba is None:
+        if numba is None:
             return None
         fids = [fid for fid, _, _ in self.soft] + [fid for fid, _ in self.hard]
         key = ("native", tuple(fids), tuple(self.idx.tolist()))
@@ -414,6 +415,9 @@ def projected_newton(
     max_iterations: int = 100,
     gtol: float = 1e-7,
     delta1: float = 1e-4,
+    stall_window: int = 0,
+    stall_decrease: float = 1e-5,
+    step=None,  # noqa: ANN001
 ) -> NewtonResult:
     """Projected Newton on the bounds (module docstring), from x0.
 
@@ -424,21 +428,33 @@ def projected_newton(
     interpolation (Powell's sufficient decrease, eq. 26, delta1 = 1e-4). Stops at a
     Kuhn-Tucker point: projected gradient within ``gtol``.
 
+    Other merits (``merit(x, hessian) -> (f, g, h)`` with ``lower``, ``upper`` and
+    ``evaluations``, e.g. :class:`posture.solvers.augmented_lagrangian.NewtonMerit`) may
+    bring their own ``direction(h, g, free)`` and a per-joint step bound ``max_step``.
+
     Args:
-        merit: The fused merit function.
+        merit: The merit function.
         x0: Start (n,); clipped to the bounds.
         max_iterations: Most iterations.
         gtol: Kuhn-Tucker tolerance on the projected gradient.
         delta1: Sufficient-decrease constant.
+        stall_window: If > 0, stop (``no_descent``) when the merit fell by less than
+            ``stall_decrease`` (1 + |f|) over this many iterations (creeping along a kink).
+        stall_decrease: See ``stall_window``.
+        step: ``step(h, g, free)``, the Newton step used when the merit brings no
+            ``direction`` (default: Cholesky, eigenvalues lifted if indefinite).
 
     Returns:
         The final point and why the method stopped.
     """
+    direction = getattr(merit, "direction", None) or step or _newton_direction
+    cap = getattr(merit, "max_step", math.inf)
     lo, hi = merit.lower, merit.upper
     x = np.clip(x0, lo, hi)
     f, g, h = merit(x, hessian=True)
     status = "max_iterations"
     it = 0
+    history = [f]
     while True:
         # Projected gradient: what is left of -g after the bounds that hold x.
         pg = np.clip(x - g, lo, hi) - x
@@ -450,7 +466,10 @@ def projected_newton(
             break
         eps = min(1e-3, pgn)
         binding = ((x <= lo + eps) & (g > 0.0)) | ((x >= hi - eps) & (g < 0.0))
-        s = _newton_direction(h, g, ~binding)
+        s = direction(h, g, ~binding)
+        top = float(np.abs(s).max(initial=0.0))
+        if top > cap:
+            s *= cap / top
         found = None
         gamma = 1.0
         for trial in range(12):
@@ -481,6 +500,11 @@ def projected_newton(
         if moved <= 1e-12 * (1.0 + float(np.abs(x).max())) or gained <= 1e-15 * (1.0 + abs(f)):
             status = "kkt" if pgn <= 1e3 * gtol else "no_descent"
             break
+        history.append(f)
+        if stall_window and len(history) > stall_window:
+            if history[-stall_window - 1] - f <= stall_decrease * (1.0 + abs(f)):
+                status = "no_descent"
+                break
     return NewtonResult(x, f, g, status, it, merit.evaluations)
 
 

@@ -28,10 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a dependency; NumPy path otherwise
-    numba = None
+from posture.jit import jit as _jit
 
 STATUS = ("kkt", "max_iterations", "no_descent")
 
@@ -117,12 +114,6 @@ def native_chains(model: pin.Model, frame_ids: list[int]) -> Chains | None:
     return Chains(
         parent, kind, axis, rotation, translation, q_index, frame_joint, frame_offset, ancestor
     )
-
-
-def _jit(fn):  # noqa: ANN001, ANN202
-    if numba is None:  # pragma: no cover
-        return fn
-    return numba.njit(cache=True, fastmath=False, error_model="numpy")(fn)
 
 
 # ----------------------------------------------------------------------------- kinematics

@@ -74,6 +74,8 @@ from typing import Any, Literal
 import numpy as np
 
 from posture.exceptions import InvalidInput, SolverError
+from posture.jit import jit as _jit
+from posture.solvers.native import _cholesky, _cholesky_apply
 
 __all__ = [
     "solve_qp",
@@ -993,6 +995,11 @@ def _solve(
             alpha = Mq @ (g @ Aq)
             pg = g - Aq @ alpha
             pg[act.bound_active] = 0.0
+            if q >= pg.size:
+                # n independent normals leave no null space: P_q = 0 exactly. With nearly
+                # parallel rows the rounding of (A_q^T A_q)^-1 would leave a residual that
+                # no step can remove (found by the property test: two equalities in 2-D).
+                pg[:] = 0.0
         pgn = math.sqrt(float(pg @ pg))
         # Release score alpha_j a_jj^{-1/2} of the droppable (inequality) columns: the
         # norm of the projected gradient after releasing j alone (Goldfarb 1969).
@@ -1372,46 +1379,14 @@ def minimize_projection(
 # D. Goldfarb and A. Idnani, "A numerically stable dual method for solving strictly convex
 # quadratic programs", Math. Programming 27, 1983.
 
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a dependency
-    numba = None
-
-
-def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
-    if numba is None:  # pragma: no cover
-        return fn
-    return numba.njit(cache=True, fastmath=False, error_model="numpy")(fn)
-
 
 @_jit
 def _solve_spd(a, b, out):  # noqa: ANN001, ANN202
     """Out = a^-1 b for a symmetric positive definite a (Cholesky); False if it is not."""
-    m = a.shape[0]
-    low = np.zeros((m, m))
-    for j in range(m):
-        s = a[j, j]
-        for k in range(j):
-            s -= low[j, k] * low[j, k]
-        if not s > 0.0:
-            return False
-        d = math.sqrt(s)
-        low[j, j] = d
-        for i in range(j + 1, m):
-            s = a[i, j]
-            for k in range(j):
-                s -= low[i, k] * low[j, k]
-            low[i, j] = s / d
-    for i in range(m):
-        s = b[i]
-        for k in range(i):
-            s -= low[i, k] * out[k]
-        out[i] = s / low[i, i]
-    for i in range(m - 1, -1, -1):
-        s = out[i]
-        for k in range(i + 1, m):
-            s -= low[k, i] * out[k]
-        out[i] = s / low[i, i]
+    low = np.zeros(a.shape)
+    if not _cholesky(a, low):
+        return False
+    _cholesky_apply(low, b, out)
     return True
 
 

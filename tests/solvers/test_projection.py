@@ -573,3 +573,13 @@ def test_solve_qp_matches_proxsuite() -> None:
         qp.solve()
         assert mine is not None
         np.testing.assert_allclose(mine, qp.results.x, atol=1e-8)
+
+
+def test_point_feasible_set_is_a_kkt_point() -> None:
+    """As many independent equalities as variables (nearly parallel rows): the feasible set
+    is one point, reached and reported as a Kuhn-Tucker point (a case hypothesis found)."""
+    fg, cons, x0 = random_problem(8730, 2, 2, 0)
+    res = minimize_projection(fg, x0, cons, ProjectionOptions())
+    assert res.status == "kkt", res.message
+    np.testing.assert_allclose(cons.A_eq @ res.x, cons.b_eq, atol=1e-10)
+    assert np.linalg.norm(lagrangian_gradient(res, cons)) <= 1e-6
