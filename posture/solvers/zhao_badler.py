@@ -184,6 +184,19 @@ def _run_newton(
     return _Run(out.x, status, out.feasible, iterations, evaluations, out.outer)
 
 
+def _inside_soft(task: Task, q: np.ndarray, margins: dict[str, float]) -> bool:
+    """Whether a protected link is within a soft obstacle's margin at q."""
+    from posture.obstacles.potentials import ObstaclePotential
+
+    kin = task.kinematics(q)
+    for term in task.bound_costs:
+        if isinstance(term, ObstaclePotential):
+            for name, distance in term.clearances(kin).items():
+                if distance < margins.get(name, 0.0):
+                    return True
+    return False
+
+
 def _hardened_start(task: Task, q0: np.ndarray, max_iterations: int, gtol: float) -> Any:
     """For soft obstacles: the solution with them held as hard ones, a start for the soft task.
 
@@ -274,6 +287,7 @@ def solve_projection(
     best: tuple[tuple[bool, float], Any, _Run] | None = None
     total_iterations = total_evaluations = 0
     hardened = _hardened_start(task, q0, max_iterations, gtol) if not warm else None
+    soft = {o.name: o.margin for o in task.obstacles if not o.hard}
     if hardened is not None:
         candidates.insert(1, problem.start(hardened.q))
         total_iterations += hardened.iterations
@@ -309,13 +323,17 @@ def solve_projection(
         total_evaluations += run.evaluations
         ev = task.evaluate(problem.full(run.x))
         hard_ok = ev.feasible
-        key = (not hard_ok, ev.objective if hard_ok else ev.hard_violation())
+        # A link inside a soft obstacle's margin (a line search stepped across its
+        # barrier) ranks after every posture that keeps the links out.
+        inside = hard_ok and soft and _inside_soft(task, ev.q, soft)
+        key = (not hard_ok, inside, ev.objective if hard_ok else ev.hard_violation())
         if best is None or key < best[0]:
             best = (key, ev, run)
-        if not queue and tried == len(candidates) and not (best[1].reached and best[1].clear):
+        done = best[1].reached and best[1].clear and not best[0][1]
+        if not queue and tried == len(candidates) and not done:
             queue = fallback()
     assert best is not None  # internal invariant: at least one start
-    (infeasible, _), ev, run = best
+    (infeasible, _, _), ev, run = best
     status = "infeasible" if infeasible else ("kkt" if run.status == "infeasible" else run.status)
     return Result(
         q=ev.q,

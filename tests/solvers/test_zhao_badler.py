@@ -273,3 +273,21 @@ def test_soft_obstacles_start_from_the_hardened_solution() -> None:
     assert result.reached and result.limits_held(tol=0.0)
     assert result.objective < 2.7  # 3.37 from the neutral start alone
     assert result.objective <= soft.evaluate(held.q).objective + 1e-9
+
+
+def test_soft_obstacle_result_keeps_the_links_out() -> None:
+    """Under the soft table top the neutral start ends with the forearm inside the board
+    (potential 9.6e6); postures that keep every link out of the margins rank first and the
+    fallback starts find one."""
+    import dataclasses
+
+    from posture.obstacles.potentials import ObstaclePotential
+
+    task = Task.from_toml("reach_under_table")
+    soft = task.replace(obstacles=tuple(dataclasses.replace(o, hard=False) for o in task.obstacles))
+    result = solve(soft, method="projection")
+    assert result.reached and result.limits_held(tol=0.0)
+    (term,) = [t for t in soft.bound_costs if isinstance(t, ObstaclePotential)]
+    for obstacle in soft.obstacles:
+        assert term.clearances(soft.kinematics(result.q))[obstacle.name] >= obstacle.margin
+    assert result.objective < 1e3
