@@ -356,6 +356,35 @@ def minimize_restarted(
             return RestartedResult(res, total, restarts)
 
 
+def _update_multipliers(
+    merit,  # noqa: ANN001 - MeritFunction or NewtonMerit
+    balls: list[np.ndarray],
+    ang: np.ndarray,
+    opt: MultiplierOptions,
+    prev_ball: float,
+    prev_ang: float,
+) -> tuple[float, float]:
+    """First-order multiplier updates (Hestenes-Powell; Rockafellar for g <= 0).
+
+    Each penalty grows by ``opt.growth`` when its residual did not fall by
+    ``opt.decrease``. Returns the residual norms (ball, angular) for the next call.
+    """
+    for k, e in enumerate(balls):
+        lam = merit.lam_ball[k]
+        unset = lam is None or lam.size == 0
+        merit.lam_ball[k] = (np.zeros_like(e) if unset else lam) + merit.mu_ball * e
+    if ang.size:
+        lam_a = merit.lam_ang if merit.lam_ang.size else np.zeros_like(ang)
+        merit.lam_ang = np.maximum(0.0, lam_a + merit.mu_ang * ang)
+    ball_norm = max((float(np.linalg.norm(e)) for e in balls), default=0.0)
+    ang_norm = float(np.maximum(ang, 0.0).max(initial=0.0))
+    if ball_norm > opt.decrease * prev_ball:
+        merit.mu_ball *= opt.growth
+    if ang_norm > opt.decrease * prev_ang:
+        merit.mu_ang *= opt.growth
+    return ball_norm, ang_norm
+
+
 def solve_with_multipliers(
     problem: ReducedProblem,
     x0: np.ndarray,
@@ -415,20 +444,7 @@ def solve_with_multipliers(
                 evaluations=merit.evaluations,
                 violation=worst,
             )
-        # First-order multiplier updates (Hestenes-Powell; Rockafellar for g <= 0).
-        for k, e in enumerate(balls):
-            lam = merit.lam_ball[k]
-            merit.lam_ball[k] = (lam if lam.size else np.zeros_like(e)) + merit.mu_ball * e
-        if ang.size:
-            lam_a = merit.lam_ang if merit.lam_ang.size else np.zeros_like(ang)
-            merit.lam_ang = np.maximum(0.0, lam_a + merit.mu_ang * ang)
-        ball_norm = max((float(np.linalg.norm(e)) for e in balls), default=0.0)
-        ang_norm = float(np.maximum(ang, 0.0).max(initial=0.0))
-        if ball_norm > opt.decrease * prev_ball:
-            merit.mu_ball *= opt.growth
-        if ang_norm > opt.decrease * prev_ang:
-            merit.mu_ang *= opt.growth
-        prev_ball, prev_ang = ball_norm, ang_norm
+        prev_ball, prev_ang = _update_multipliers(merit, balls, ang, opt, prev_ball, prev_ang)
         if max(merit.mu_ball, merit.mu_ang) > opt.max_penalty:
             break
     assert res is not None  # internal invariant: max_outer >= 1
@@ -1014,20 +1030,7 @@ def solve_with_multipliers_newton(
                 evaluations=merit.evaluations,
                 violation=worst,
             )
-        # First-order multiplier updates (Hestenes-Powell; Rockafellar for g <= 0).
-        for k, e in enumerate(balls):
-            lam = merit.lam_ball[k]
-            merit.lam_ball[k] = (np.zeros_like(e) if lam is None else lam) + merit.mu_ball * e
-        if ang.size:
-            lam_a = merit.lam_ang if merit.lam_ang.size else np.zeros_like(ang)
-            merit.lam_ang = np.maximum(0.0, lam_a + merit.mu_ang * ang)
-        ball_norm = max((float(np.linalg.norm(e)) for e in balls), default=0.0)
-        ang_norm = float(np.maximum(ang, 0.0).max(initial=0.0))
-        if ball_norm > opt.decrease * prev_ball:
-            merit.mu_ball *= opt.growth
-        if ang_norm > opt.decrease * prev_ang:
-            merit.mu_ang *= opt.growth
-        prev_ball, prev_ang = ball_norm, ang_norm
+        prev_ball, prev_ang = _update_multipliers(merit, balls, ang, opt, prev_ball, prev_ang)
         if max(merit.mu_ball, merit.mu_ang) > opt.max_penalty:
             break
     assert best is not None  # internal invariant: max_outer >= 1

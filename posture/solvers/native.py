@@ -1068,10 +1068,6 @@ def solve(
         return x, f, status, True, 0, its, counter[0]
     total = 0
     outer = 0
-    first = False
-    x1 = x0.copy()
-    f1 = 0.0
-    s1 = 1
     if predictor and not feasibility_first:
         out = _predicted(
             x0,
@@ -1093,11 +1089,9 @@ def solve(
         total += out[5]
         if out[3]:
             return out[0], out[1], out[2], True, out[4], total, counter[0]
-        for k in range(n_goals):
-            for a in range(3):
-                lam[k, a] = 0.0
+        lam[:] = 0.0
     if not feasibility_first:
-        x1, f1, s1, first, outer, total = _multipliers(
+        x1, f1, s1, first, outer, t1 = _multipliers(
             x0,
             lo,
             hi,
@@ -1115,6 +1109,7 @@ def solve(
             loose,
             estimate,
         )
+        total += t1
         if first:
             return x1, f1, s1, True, outer, total, counter[0]
     # Feasibility first (CONS-DOT).
@@ -1128,9 +1123,7 @@ def solve(
         h = np.empty((1, 1))
         f = _merit(xr, False, 0, model, goals, quad, lam, penalty, work, g, h)
         return xr, f, sr, False, outer, total, counter[0]
-    for k in range(n_goals):
-        for a in range(3):
-            lam[k, a] = 0.0
+    lam[:] = 0.0
     x2, f2, s2, second, outer2, total2 = _multipliers(
         xr,
         lo,
