@@ -167,7 +167,33 @@ def scipy_slsqp(task: Task, q0: np.ndarray, warm: bool = False) -> Outcome:
 
 
 def mi_tasks() -> list[Task]:
-    return [Task.from_toml(f"mi2004_point{k:02d}") for k in range(1, 11)]
+    """The ten task files' targets on the first file's loaded model, as a study runs them.
+
+    Ten loaded files would be ten copies of the model, and a model's first solve costs
+    about 1 ms of set-up (its fingerprint and Pinocchio data, :func:`model_setup`), which
+    would be measured with every point; SciPy SLSQP has no such set-up.
+    """
+    files = [Task.from_toml(f"mi2004_point{k:02d}") for k in range(1, 11)]
+    base = files[0]
+    for task in files[1:]:  # the files differ in their target only
+        goal, first = task.goals[0], base.goals[0]
+        same = (goal.frame, goal.hard, goal.tolerance) == (first.frame, first.hard, first.tolerance)
+        assert same and len(task.goals) == 1 and repr(task.costs) == repr(base.costs), task.name
+    return [base.with_goal_target(0, task.goals[0].target) for task in files]
+
+
+def model_setup(repeats: int = 5) -> float:
+    """Median extra time of IPOPT's first solve on a freshly loaded model [s]."""
+    extra = []
+    for _ in range(repeats):
+        task = Task.from_toml("mi2004_point01")
+        t0 = time.perf_counter()
+        solve_ipopt(task, task.initial, compile=True)
+        first = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        solve_ipopt(task, task.initial, compile=True)
+        extra.append(first - (time.perf_counter() - t0))
+    return float(np.median(extra))
 
 
 def reach_tasks(count: int, seed: int) -> list[Task]:
@@ -275,8 +301,12 @@ def table(
 
 
 def per_point(outcomes: dict[str, list[Outcome | None]]) -> list[str]:
-    labels = [f"ipopt {s}" for s in STRATEGIES]
-    head = " | ".join(f"{s} dist [m] | {s} disc | {s} [ms]" for s in STRATEGIES)
+    # The virtual-machine runs of each strategy, else the C code ones (--solvers).
+    strategies = [s for s in STRATEGIES if f"ipopt {s}" in outcomes or f"ipopt {s} (C)" in outcomes]
+    labels = [f"ipopt {s}" if f"ipopt {s}" in outcomes else f"ipopt {s} (C)" for s in strategies]
+    if not labels:
+        return []
+    head = " | ".join(f"{s} dist [m] | {s} disc | {s} [ms]" for s in labels)
     lines = [
         "#### Mi et al. 2004 ten targets on iowa15, per point (Tables 2 and 3)",
         "",
@@ -435,6 +465,12 @@ def main() -> None:
         outcomes, builds = run_suite("mi10", mi_tasks(), runners, args.nested_targets)
         lines += table("Mi et al. 2004 ten targets, iowa15", outcomes, builds) + [""]
         lines += per_point(outcomes) + [""]
+        lines += [
+            "First IPOPT solve on a freshly loaded model: "
+            f"{1e3 * model_setup():.2f} ms more than the next (the model's fingerprint and "
+            "Pinocchio data; the suite runs the ten targets on one loaded model).",
+            "",
+        ]
     if "reach" in suites:
         tasks = reach_tasks(args.targets, args.seed)
         outcomes, builds = run_suite("reach", tasks, runners, args.nested_targets)

@@ -400,7 +400,7 @@ class TaskNLP:
             pot.floor_rows.function(f"obstacle_rows{k}") for k, pot in enumerate(self.potentials)
         )
         self._solvers: dict[Any, Any] = {}
-        self._bounds: dict[str | None, tuple[np.ndarray, np.ndarray]] = {}
+        self._bounds: dict[tuple[str | None, bool], tuple[np.ndarray, np.ndarray]] = {}
         self._guess_functions: dict[bool, Any] = {}
 
     # Numbers -------------------------------------------------------------------------------
@@ -439,18 +439,24 @@ class TaskNLP:
             return self.t
         return self._ca.SX(0, 1)
 
-    def bounds(self, mode: str | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Joint limits of the active joints, then free slacks of ``mode``, (n + k,) each.
+    def bounds(self, mode: str | None = None, boxed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Joint limits of the active joints, then the slacks of ``mode``, (n + k,) each.
 
-        Cached: the arrays are shared, do not modify them.
+        The slacks are free, or with ``boxed`` (``"ball"`` mode) |s_i| <= :data:`SLACK_BOX`:
+        redundant, since ||s_b||^2 <= 1 holds |s_i| <= 1, but it bounds their Newton steps
+        while the ball's multiplier is still small; without it IPOPT spent several
+        iterations halving slack excursions of tens of units back onto the ball (Mi et al.
+        targets). Cached: the arrays are shared, do not modify them.
         """
-        cached = self._bounds.get(mode)
+        boxed = boxed and mode == "ball"
+        cached = self._bounds.get((mode, boxed))
         if cached is None:
             lo, hi = self.human.lower[self.active], self.human.upper[self.active]
             k = int(self.slacks(mode).numel())
-            cached = self._bounds[mode] = (
-                np.concatenate([lo, np.full(k, -np.inf)]),
-                np.concatenate([hi, np.full(k, np.inf)]),
+            box = SLACK_BOX if boxed else np.inf
+            cached = self._bounds[(mode, boxed)] = (
+                np.concatenate([lo, np.full(k, -box)]),
+                np.concatenate([hi, np.full(k, box)]),
             )
         return cached
 
@@ -783,6 +789,9 @@ class _Run:
     phase: str = ""
 
 
+#: Bound of each slack of the lifted hard goals (``"ball"`` mode): twice the ball's radius.
+SLACK_BOX = 2.0
+
 #: IPOPT options for speed on these small, dense NLPs (benchmarks/mi2004_strategies.py,
 #: cold starts at neutral): the adaptive barrier update with the LOQO formula instead of
 #: the quality-function search (one linear solve per iteration instead of several), no
@@ -795,8 +804,41 @@ _SPEED_OPTIONS = {
     "ipopt.max_soc": 0,
 }
 
+#: Further options of the obstacle-free NLPs (all in C code, a few milliseconds each):
+#:
+#: - bound multipliers started on the central path (z = mu / slack) from a small barrier
+#:   parameter: the start from the SQP predictor is already near the optimum, and with
+#:   IPOPT's default (z = 1, mu = 0.1) the first barrier parameter comes out near 0.6,
+#:   which pulls every joint towards the middle of its range first. With the slack box
+#:   (:data:`SLACK_BOX`), median iterations 16 -> 9 on the Mi et al. targets and 8 -> 7
+#:   on the reach suite (one of 100 reach targets ends in another local minimum, 1 %
+#:   higher);
+#: - no gradient-based NLP scaling (the lifted rows are scaled by construction), MUMPS with
+#:   the AMD ordering and without its scaling passes, and no multipliers of the parameters
+#:   (``calc_lam_p``): fixed costs of each solve, together about 0.3 ms less at the same
+#:   iterations and optima.
+#:
+#: Not for NLPs with obstacles: their solves take 100-400 iterations, where these fixed
+#: costs do not count, and which local minimum they end in is sensitive to any change of
+#: IPOPT's path (``look_past_panel`` ended at 11.2 instead of 0.544 with these options).
+_FREE_OPTIONS = {
+    "calc_lam_p": False,
+    "ipopt.mu_init": 1e-3,
+    "ipopt.bound_mult_init_method": "mu-based",
+    "ipopt.nlp_scaling_method": "none",
+    "ipopt.mumps_pivot_order": 0,
+    "ipopt.mumps_scaling": 0,
+    "ipopt.mumps_permuting_scaling": 0,
+}
 
-def _ipopt_options(settings: Mapping[str, Any], hessian: str | None = None) -> dict[str, Any]:
+
+def _ipopt_options(
+    settings: Mapping[str, Any], hessian: str | None = None, free: bool = False
+) -> dict[str, Any]:
+    """``nlpsol`` options of a call's settings; ``free``: with :data:`_FREE_OPTIONS`.
+
+    The settings' raw ``ipopt_options`` come last, so they override every default here.
+    """
     opts: dict[str, Any] = {
         "print_time": False,
         "error_on_fail": False,
@@ -809,6 +851,7 @@ def _ipopt_options(settings: Mapping[str, Any], hessian: str | None = None) -> d
         "ipopt.linear_solver": str(settings["linear_solver"]),
         "ipopt.hessian_approximation": hessian or str(settings["hessian"]),
         **_SPEED_OPTIONS,
+        **(_FREE_OPTIONS if free else {}),
     }
     for key, value in dict(settings["ipopt_options"]).items():
         opts[f"ipopt.{key}"] = value
@@ -893,6 +936,8 @@ class _Strategy:
         # The obstacles' distances are a Python callback: no C code for them.
         self.compile = self.requested_compile and not nlp.has_obstacles
         self.opts = _ipopt_options(settings)
+        # The phases without obstacles (the compiled NLP) add _FREE_OPTIONS.
+        self.free_opts = _ipopt_options(settings, free=True)
 
     def _phase(
         self, name: str, build: Any, obstacles: bool = True, hardened: bool = False
@@ -942,13 +987,16 @@ class _Strategy:
             "potential": full,
             "harden": hardened,
         }
-        solver = nlp.solver(label, f, g, options=self.opts, **kwargs)
+        # The obstacle-free phases: _FREE_OPTIONS and the slack box (each measured there).
+        free = not (full or hardened or rows)
+        base = self.free_opts if free else self.opts
+        solver = nlp.solver(label, f, g, options=base, **kwargs)
 
         def warm() -> Any:
-            opts = {**self.opts, **_WARM_START_OPTIONS}
+            opts = {**base, **_WARM_START_OPTIONS}
             return nlp.solver(f"{label}_warm", f, g, options=opts, **kwargs)
 
-        lbx, ubx = nlp.bounds(mode)
+        lbx, ubx = nlp.bounds(mode, boxed=free)
         monitored = full and nlp.has_potential
         return _Phase(label, solver, mode, lbx, ubx, lbg, ubg, warm, monitored)
 
