@@ -13,6 +13,7 @@ DH-table TOML, optionally scaled by stature, mass and sex (de Leva 1996).
 from __future__ import annotations
 
 import sys
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -222,6 +223,9 @@ class Human:
         self.name = name
         self.model = model
         self.data = model.createData()
+        # Held by every solve of this human (posture.solvers.locking.serialised): its
+        # solves share data, solver_data and solver_cache, so threads take turns.
+        self.solver_lock = threading.RLock()
         # The convenience queries below use their own data, so that they never invalidate
         # a live Kinematics.
         self._query = model.createData()

@@ -90,11 +90,16 @@ frames, hard flags, cost kinds and their joint sets, active joints, constraint c
 the protected links of hard and soft obstacles) and reused for every task with that
 structure: targets, weights, tolerances, neutral and initial postures are NLP parameters
 (:class:`TaskNLP`), obstacle geometry (and rho_0, eta, rho_min) is read at solve time.
-IPOPT starts from a cheap reaching posture (:meth:`TaskNLP.guess`: weighted least-norm
-Newton steps from q0, about 20 % fewer iterations from the neutral posture) with options
-tuned for these small NLPs (:data:`_SPEED_OPTIONS`), and ``warm_start=<previous
+IPOPT starts from a posture on the targets: the projection solver's compiled SQP
+predictor where it applies (position goals, quadratic costs: a few SQP steps that reach the
+targets near the constrained minimum, :func:`_predicted_start`), else the least-norm Newton
+steps of :meth:`TaskNLP.guess`; its options are tuned for these small NLPs
+(:data:`_SPEED_OPTIONS`, and :data:`_FREE_OPTIONS` without obstacles: bound multipliers
+on the central path from a small barrier parameter, the ball's slacks boxed), so that a
+cold solve takes 7-9 iterations on the benchmark suites; ``warm_start=<previous
 result>`` reuses that solution's slacks and multipliers (a neighbouring target then takes
-about three iterations).
+about three iterations). Solves of one model are serialised
+(:mod:`posture.solvers.locking`): threads are safe but take turns.
 ``compile = True`` generates C code for the NLP functions and compiles it with the system
 compiler, cached on disk by content (:func:`posture.casadi_model.compile_nlpsol`); with
 obstacles only the obstacle-free phase is compiled (the callbacks stay in Python).
@@ -108,6 +113,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import threading
 import time
 import weakref
 from collections.abc import Iterator, Mapping, Sequence
@@ -125,6 +131,7 @@ from posture.casadi_model import (
 )
 from posture.exceptions import InvalidInput, SolverError
 from posture.result import Result
+from posture.solvers.locking import serialised
 from posture.task import Evaluation, Task
 
 __all__ = [
@@ -400,6 +407,7 @@ class TaskNLP:
             pot.floor_rows.function(f"obstacle_rows{k}") for k, pot in enumerate(self.potentials)
         )
         self._solvers: dict[Any, Any] = {}
+        self.lock = threading.RLock()  # one solve at a time (solve_ipopt)
         self._bounds: dict[tuple[str | None, bool], tuple[np.ndarray, np.ndarray]] = {}
         self._guess_functions: dict[bool, Any] = {}
 
@@ -1564,6 +1572,7 @@ def _predicted_start(task: Task, q0: np.ndarray, x0: np.ndarray) -> np.ndarray |
     return merit.predict(x0)
 
 
+@serialised
 def solve_ipopt(
     task: Task,
     q0: np.ndarray,
@@ -1620,6 +1629,21 @@ def solve_ipopt(
     if q0.shape != (task.human.nq,):
         raise InvalidInput(f"q0: expected {task.human.nq} values, got shape {q0.shape}")
     nlp = task_nlp(task)
+    # The NLP serves every human of this model: its bound obstacles, iterate monitor and
+    # IPOPT memory are one solve's at a time (the human's own lock is already held).
+    with nlp.lock:
+        return _solve_with(nlp, task, q0, strategy, settings, t0)
+
+
+def _solve_with(
+    nlp: TaskNLP,
+    task: Task,
+    q0: np.ndarray,
+    strategy: str,
+    settings: dict[str, Any],
+    t0: float,
+) -> Result:
+    """:func:`solve_ipopt` with the task's NLP (its lock held)."""
     nlp.bind(task)
     nlp.monitor.bind(task, q0)
     warm = _warm_state(settings.pop("warm_start"), nlp)

@@ -42,6 +42,7 @@ from posture.solvers.ipopt import (
     _validate,
     task_nlp,
 )
+from posture.solvers.locking import serialised
 from posture.task import Task
 
 __all__ = [
@@ -91,6 +92,7 @@ class _Scalarised:
         if len(set(names)) != len(names) or not names:
             raise InvalidInput(f"objectives: expected distinct names, got {list(names)}")
         self.nlp = nlp
+        self.task = task
         self.names = tuple(names)
         self.mode = "reach" if "distance" in names else "ball"
         if not nlp.has_hard:
@@ -145,15 +147,19 @@ class _Scalarised:
         extra = np.concatenate([weights, utopia, scale])
         # Hard obstacles: their clearance rows follow (TaskNLP.solver appends them).
         lbg, ubg = self.nlp.with_clearance(self.lbg, np.concatenate([self._ubg_base, ub]))
-        out = self.solver(
-            x0=start,
-            p=np.concatenate([p, extra]),
-            lbx=self.lbx,
-            ubx=self.ubx,
-            lbg=lbg,
-            ubg=ubg,
-        )
-        stats = self.solver.stats()
+        # The NLP serves every human of this model (posture.solvers.locking): one solve at a
+        # time, with this task's obstacles bound.
+        with self.nlp.lock:
+            self.nlp.bind(self.task)
+            out = self.solver(
+                x0=start,
+                p=np.concatenate([p, extra]),
+                lbx=self.lbx,
+                ubx=self.ubx,
+                lbg=lbg,
+                ubg=ubg,
+            )
+            stats = self.solver.stats()
         xs = np.array(out["x"], dtype=float).reshape(-1)
         lo, hi = self.nlp.bounds()
         n = self.nlp.active.size
@@ -236,6 +242,7 @@ class PayoffTable:
         return (np.asarray(values, dtype=float) - self.utopia) / self.scale
 
 
+@serialised
 def payoff_table(
     task: Task,
     objectives: Sequence[str] | None = None,
@@ -295,6 +302,7 @@ def _weights(names: tuple[str, ...], weights: Mapping[str, float] | Sequence[flo
     return w
 
 
+@serialised
 def weighted_sum(
     task: Task,
     weights: Mapping[str, float] | Sequence[float],
@@ -356,6 +364,7 @@ def _normalisation(
     )
 
 
+@serialised
 def lexicographic(
     task: Task,
     order: Sequence[str],
@@ -529,6 +538,7 @@ def _simplex(k: int, points: int) -> np.ndarray:
     return np.array(sorted(grid, key=lambda w: tuple(-w)))
 
 
+@serialised
 def pareto_front(
     task: Task,
     objectives: Sequence[str],

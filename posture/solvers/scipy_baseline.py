@@ -19,6 +19,7 @@ from scipy import optimize
 from posture.exceptions import InvalidInput
 from posture.result import Result
 from posture.solvers.global_search import seeded_starts
+from posture.solvers.locking import serialised
 from posture.solvers.reduced import ReducedProblem
 from posture.task import Task
 
@@ -78,6 +79,7 @@ def _slsqp(fun, x0, bounds, constraints, max_iterations: int) -> _Run:  # noqa: 
     return _Run(x, int(res.nit), success, str(res.message))
 
 
+@serialised
 def solve_slsqp(
     task: Task,
     q0: np.ndarray,
@@ -157,6 +159,7 @@ def solve_slsqp(
     )
 
 
+@serialised
 def solve_lbfgsb(task: Task, q0: np.ndarray, max_iterations: int = 500, **_: object) -> Result:
     """Minimise soft goals and costs within joint limits with L-BFGS-B.
 

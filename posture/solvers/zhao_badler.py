@@ -39,6 +39,7 @@ from posture.solvers.augmented_lagrangian import (
     solve_with_multipliers_newton,
 )
 from posture.solvers.compiled import compile_task, solve_compiled
+from posture.solvers.locking import serialised
 from posture.solvers.projection import LinearConstraints, ProjectionOptions
 from posture.solvers.reduced import ReducedProblem
 from posture.task import Task
@@ -242,6 +243,7 @@ def _feasibility_hessian(problem: ReducedProblem):  # noqa: ANN202
     return hessian
 
 
+@serialised
 def solve_projection(
     task: Task,
     q0: np.ndarray,
