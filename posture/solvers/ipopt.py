@@ -1345,6 +1345,12 @@ class _Nested:
         zo = ca.MX.sym("z", n)
         outer_opts = dict(strategy.opts)
         outer_opts["ipopt.hessian_approximation"] = str(strategy.settings["hessian"])
+        if nlp.has_clearance:
+            # The clearance rows of y*(z) have no second derivatives through the inner
+            # solve's callbacks; with the exact Hessian of the objective alone the outer
+            # IPOPT ran into its iteration limit on the catalogue obstacle tasks
+            # (reach_into_box: 600 iterations and 4.3 s; limited-memory: 34 and 0.24 s).
+            outer_opts["ipopt.hessian_approximation"] = "limited-memory"
         outer_opts["ipopt.limited_memory_max_history"] = max(30, 2 * n)
         outer_opts["ipopt.tol"] = max(1e-8, float(strategy.settings["tolerance"]))
         if not bounded:

@@ -1031,3 +1031,15 @@ def test_predicted_start_for_fused_tasks(full_body, targets) -> None:
     # A task outside the fused form has no predicted start.
     torque = task.replace(costs=(DiscomfortCost(), TorqueCost(weight=0.0)))
     assert _predicted_start(torque, torque.initial, x0) is None
+
+
+@pytest.mark.parametrize("name", ["reach_past_shelf_edge", "reach_into_box"])
+def test_nested_with_hard_obstacles_converges(name: str) -> None:
+    # The outer problem's clearance rows of y*(z) take a limited-memory Hessian; with the
+    # exact Hessian of the objective alone reach_into_box ran into the iteration limits.
+    task = Task.from_toml(name)
+    result = solve_ipopt(task, task.initial, strategy="nested")
+    assert result.status == "converged", result.info["runs"]
+    _assert_clear(task, result)
+    constrained = solve_ipopt(task, task.initial)
+    assert result.objective == pytest.approx(constrained.objective, rel=1e-2)
