@@ -813,37 +813,48 @@ _SPEED_OPTIONS = {
 }
 
 #: Further options of the obstacle-free NLPs (all in C code, a few milliseconds each):
-#:
-#: - bound multipliers started on the central path (z = mu / slack) from a small barrier
-#:   parameter: the start from the SQP predictor is already near the optimum, and with
-#:   IPOPT's default (z = 1, mu = 0.1) the first barrier parameter comes out near 0.6,
-#:   which pulls every joint towards the middle of its range first. With the slack box
-#:   (:data:`SLACK_BOX`), median iterations 16 -> 9 on the Mi et al. targets and 8 -> 7
-#:   on the reach suite (one of 100 reach targets ends in another local minimum, 1 %
-#:   higher);
-#: - no gradient-based NLP scaling (the lifted rows are scaled by construction), MUMPS with
-#:   the AMD ordering and without its scaling passes, and no multipliers of the parameters
-#:   (``calc_lam_p``): fixed costs of each solve, together about 0.3 ms less at the same
-#:   iterations and optima.
+#: MUMPS with the AMD ordering and without its scaling passes, and no multipliers of the
+#: parameters (``calc_lam_p``). Fixed costs of each solve: about 0.2 ms less at the same
+#: iterations and optima on the reach suite.
 #:
 #: Not for NLPs with obstacles: their solves take 100-400 iterations, where these fixed
 #: costs do not count, and which local minimum they end in is sensitive to any change of
 #: IPOPT's path (``look_past_panel`` ended at 11.2 instead of 0.544 with these options).
 _FREE_OPTIONS = {
     "calc_lam_p": False,
-    "ipopt.mu_init": 1e-3,
-    "ipopt.bound_mult_init_method": "mu-based",
-    "ipopt.nlp_scaling_method": "none",
     "ipopt.mumps_pivot_order": 0,
     "ipopt.mumps_scaling": 0,
     "ipopt.mumps_permuting_scaling": 0,
 }
 
+#: Options of an obstacle-free run that starts near its solution (the SQP predictor's
+#: posture or :meth:`TaskNLP.guess`, see :func:`_solve_once`): bound multipliers started on
+#: the central path (z = mu / slack) from a small barrier parameter. With IPOPT's default
+#: (z = 1, mu = 0.1) the first barrier parameter comes out near 0.6, which pulls every joint
+#: towards the middle of its range before the run comes back. Together with the slack box
+#: (:data:`SLACK_BOX`, on the same runs): median iterations 16 -> 9 on the Mi et al.
+#: targets and 8 -> 7 on the reach suite (one of 100 reach targets ends in another local
+#: minimum, 1 % higher). Also no gradient-based NLP scaling (the lifted rows are scaled by
+#: construction; one Jacobian evaluation less, same iterations). From a far start
+#: (``feasibility_first``'s distance phase from the neutral posture) these options more
+#: than doubled the iterations, and without the NLP scaling its Mi et al. runs took 20 %
+#: more, so they are for the near runs only.
+_NEAR_OPTIONS = {
+    "ipopt.mu_init": 1e-3,
+    "ipopt.bound_mult_init_method": "mu-based",
+    "ipopt.nlp_scaling_method": "none",
+}
+
 
 def _ipopt_options(
-    settings: Mapping[str, Any], hessian: str | None = None, free: bool = False
+    settings: Mapping[str, Any],
+    hessian: str | None = None,
+    free: bool = False,
+    near: bool = False,
 ) -> dict[str, Any]:
-    """``nlpsol`` options of a call's settings; ``free``: with :data:`_FREE_OPTIONS`.
+    """``nlpsol`` options of a call's settings.
+
+    ``free``: with :data:`_FREE_OPTIONS`; ``near``: with :data:`_NEAR_OPTIONS`.
 
     The settings' raw ``ipopt_options`` come last, so they override every default here.
     """
@@ -860,6 +871,7 @@ def _ipopt_options(
         "ipopt.hessian_approximation": hessian or str(settings["hessian"]),
         **_SPEED_OPTIONS,
         **(_FREE_OPTIONS if free else {}),
+        **(_NEAR_OPTIONS if near else {}),
     }
     for key, value in dict(settings["ipopt_options"]).items():
         opts[f"ipopt.{key}"] = value
@@ -944,8 +956,10 @@ class _Strategy:
         # The obstacles' distances are a Python callback: no C code for them.
         self.compile = self.requested_compile and not nlp.has_obstacles
         self.opts = _ipopt_options(settings)
-        # The phases without obstacles (the compiled NLP) add _FREE_OPTIONS.
+        # The phases without obstacles (the compiled NLP) add _FREE_OPTIONS, their runs
+        # from a near start also _NEAR_OPTIONS.
         self.free_opts = _ipopt_options(settings, free=True)
+        self.near_opts = _ipopt_options(settings, free=True, near=True)
 
     def _phase(
         self, name: str, build: Any, obstacles: bool = True, hardened: bool = False
@@ -995,7 +1009,8 @@ class _Strategy:
             "potential": full,
             "harden": hardened,
         }
-        # The obstacle-free phases: _FREE_OPTIONS and the slack box (each measured there).
+        # The obstacle-free phases: _FREE_OPTIONS; from a near start also _NEAR_OPTIONS
+        # and the slack box (each measured there, see _FREE_OPTIONS).
         free = not (full or hardened or rows)
         base = self.free_opts if free else self.opts
         solver = nlp.solver(label, f, g, options=base, **kwargs)
@@ -1004,9 +1019,14 @@ class _Strategy:
             opts = {**base, **_WARM_START_OPTIONS}
             return nlp.solver(f"{label}_warm", f, g, options=opts, **kwargs)
 
-        lbx, ubx = nlp.bounds(mode, boxed=free)
+        @functools.cache
+        def near() -> Any:
+            return nlp.solver(f"{label}_near", f, g, options=self.near_opts, **kwargs)
+
+        lbx, ubx = nlp.bounds(mode)
         monitored = full and nlp.has_potential
-        return _Phase(label, solver, mode, lbx, ubx, lbg, ubg, warm, monitored)
+        near_phase = (near, *nlp.bounds(mode, boxed=True)) if free else None
+        return _Phase(label, solver, mode, lbx, ubx, lbg, ubg, warm, monitored, near_phase)
 
     def constrained(self, obstacles: bool = True, hardened: bool = False) -> _Phase:
         """DIS-CONS: the objective subject to the (lifted) hard goals.
@@ -1082,6 +1102,8 @@ class _Phase:
     ubg: np.ndarray
     warm_solver: Any = None  # () -> the solver with warm-start options (built on demand)
     monitored: bool = False  # iterates ranked by TaskNLP.monitor (soft obstacles)
+    # Obstacle-free phases: (() -> the solver with _NEAR_OPTIONS, its lbx, its ubx).
+    near: tuple[Any, np.ndarray, np.ndarray] | None = None
 
     def run(
         self,
@@ -1090,12 +1112,20 @@ class _Phase:
         p: np.ndarray,
         extra: Any = (),
         state: Mapping[str, Any] | None = None,
+        near: bool = False,
     ) -> _Run:
-        """Solve from x0; a matching primal-dual ``state`` of a previous run warm-starts."""
+        """Solve from x0; a matching primal-dual ``state`` of a previous run warm-starts.
+
+        ``near``: x0 is near the solution (:data:`_NEAR_OPTIONS`; obstacle-free phases).
+        """
         start = nlp.start(x0, p, self.mode)
         pp = np.concatenate([p, np.atleast_1d(np.asarray(extra, dtype=float))])
         args: dict[str, Any] = {}
         solver = self.solver
+        phase = self
+        if near and self.near is not None and state is None:
+            build, lbx, ubx = self.near
+            solver, phase = build(), dataclasses.replace(self, lbx=lbx, ubx=ubx)
         if (
             state is not None
             and state.get("phase") == self.name
@@ -1107,7 +1137,7 @@ class _Phase:
             start = np.concatenate([start[:n], np.asarray(state["x"], dtype=float)[n:]])
             args = {"lam_x0": state["lam_x"], "lam_g0": state["lam_g"]}
             solver = self.warm_solver()
-        return _run(self, solver, start, pp, nlp, args)
+        return _run(phase, solver, start, pp, nlp, args)
 
 
 def _run(
@@ -1798,6 +1828,7 @@ def _solve_once(
     if strategy in ("constrained", "weighted") and st.settings["initial_guess"] and not state:
         predicted = _predicted_start(task, q0, x0)
         guessed = nlp.guess(x0, p, st.requested_compile) if predicted is None else predicted
+    near = guessed is not x0  # a start near the solution: _NEAR_OPTIONS
     if strategy in ("constrained", "weighted") and nlp.has_obstacles:
         extra = float(st.settings["distance_weight"]) if strategy == "weighted" else ()
         phase = getattr(st, strategy)
@@ -1808,7 +1839,7 @@ def _solve_once(
             runs.append(record(full.run(nlp, x0, p, extra, state=state)))
             if not _rank(task, nlp.full(runs[0].x, q0))[0]:
                 return runs[0], runs[0].iterations, log
-        free = record(phase(obstacles=False).run(nlp, guessed, p, extra))
+        free = record(phase(obstacles=False).run(nlp, guessed, p, extra, near=near))
         q_free = nlp.full(free.x, q0)
         if _hard_reached(task.evaluate(q_free)) and _potential_value(task, q_free) == 0.0:
             return _with_zero_clearance(free, full.name, nlp), _iterations(log), log
@@ -1826,7 +1857,7 @@ def _solve_once(
         return best, _iterations(log), log
     if strategy == "weighted":
         mu = float(st.settings["distance_weight"])
-        run = record(st.weighted().run(nlp, guessed, p, mu, state=state))
+        run = record(st.weighted().run(nlp, guessed, p, mu, state=state, near=near))
         return run, run.iterations, log
     if strategy == "nested" and nlp.has_hard:
         # The smooth variant first (inner problem without joint limits, the limits on
@@ -1885,7 +1916,8 @@ def _solve_once(
                 x = hardened.x
     if strategy == "constrained":
         x = guessed
-    run = record(st.constrained().run(nlp, x, p, state=state))
+    start_near = near and strategy == "constrained"
+    run = record(st.constrained().run(nlp, x, p, state=state, near=start_near))
     total += run.iterations
     return run, total, log
 
