@@ -24,9 +24,11 @@ parent's symbolic form unless it registers its own with :func:`register_goal` or
 
 Hard obstacles (:class:`posture.obstacles.ClearanceConstraint`) are the exception to
 "one symbolic formula": their links' capsule end points are symbolic
-(:func:`capsule_ends`), the capsule-primitive distances are the NumPy primitives called
-back from CasADi (:class:`ClearanceRows`), so that both sides use the same distance code
-for every primitive, including the root searches of the cylinder, cone and envelopes.
+(:func:`capsule_ends`), the capsule-primitive distances are the obstacle code of the
+other solvers called back from CasADi (:class:`ClearanceRows`): the compiled kernels of
+:class:`posture.obstacles.links.LinkPairs` for points, spheres, half-spaces, planes and
+boxes, the NumPy primitives for the others, including the root searches of the cylinder,
+cone and envelopes.
 The FIRAS potential of soft obstacles (:class:`posture.obstacles.ObstaclePotential`) is
 the same kind of callback (:class:`FirasPotential`): its rows rho = d - margin are a
 :class:`ClearanceRows`, and U(rho) with its slope and curvature are
@@ -68,6 +70,8 @@ from posture.goals import (
     RegionGoal,
 )
 from posture.goals.goal import Goal
+from posture.jit import jit as _jit
+from posture.obstacles.links import LinkPairs
 from posture.obstacles.potentials import ObstaclePotential, firas, firas_curvature
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -728,9 +732,10 @@ register_cost(
 # the n-ellipsoid envelopes, by a root search: they have no closed form in CasADi. The
 # IPOPT formulation therefore writes the *kinematics* of each protected link symbolically
 # (its capsule end points m1(q), m2(q), exact to every derivative) and evaluates the
-# *geometry* with the NumPy primitives themselves, as a CasADi callback of the end points
+# *geometry* with the obstacle code of the other solvers (LinkPairs: compiled kernels
+# where they exist, the NumPy primitives otherwise), as a CasADi callback of the end points
 # with the analytic gradients d rho / d m1 = (1 - lambda) n, d rho / d m2 = lambda n of
-# posture.obstacles.primitives. Both solvers thus hold the very same distances.
+# posture.obstacles.primitives. All solvers thus hold the same distances.
 
 
 def clearance_layout(constraint: Any) -> tuple[tuple[Any, ...], tuple[tuple[int, int, int], ...]]:
@@ -798,6 +803,42 @@ def capsule_ends(links: Sequence[Any], kin: SymbolicKinematics) -> Any:
 #: Rows farther than this from their margin [m] get no distance curvature
 #: (:meth:`ClearanceRows.curvature`).
 CURVATURE_RANGE = float("inf")
+#: Step of the forward differences of the normal in :meth:`ClearanceRows.curvature` [m].
+_NORMAL_STEP = 1e-6
+#: A link axis this close to a solid touches it [m] (no curvature): a plane crossed by the
+#: link has distance 0 to rounding, within 1e-15 m (``Plane.segment_distance``'s test).
+_TOUCHING = 1e-15
+
+
+@dataclass(frozen=True, eq=False)
+class _RowGeometry:
+    """The closest points of every row at one set of end points (c rows, world).
+
+    Attributes:
+        distance: Signed capsule clearance d [m], (c,).
+        lam: Lambda of the link's closest point, (c,).
+        point: The link's closest point m, (c, 3) [m].
+        normal: d d / d m, the outward unit normal, (c, 3).
+    """
+
+    distance: np.ndarray
+    lam: np.ndarray
+    point: np.ndarray
+    normal: np.ndarray
+
+
+def _link_pairs(constraint: Any) -> LinkPairs:
+    """The :class:`LinkPairs` of a bound constraint or potential (built if it has none).
+
+    A bound :class:`~posture.obstacles.ClearanceConstraint` keeps one in ``_pairs``, a bound
+    :class:`~posture.obstacles.ObstaclePotential` in ``_table``: reusing it shares its
+    cached primitive placements with the projection solver's evaluations.
+    """
+    for name in ("_pairs", "_table"):
+        pairs = getattr(constraint, name, None)
+        if isinstance(pairs, LinkPairs) and pairs.obstacles == tuple(constraint.obstacles):
+            return pairs
+    return LinkPairs(constraint._links, constraint.obstacles, constraint._protected)
 
 
 class ClearanceRows:
@@ -812,19 +853,44 @@ class ClearanceRows:
     iterations and failed more often). The last evaluation is cached (IPOPT asks for the
     values and the Jacobian at the same point).
 
+    Rows whose primitive has a compiled kernel (points, spheres, half-spaces, planes,
+    boxes: :func:`~posture.obstacles.primitives.kernel_code`) are answered in one
+    :func:`~posture.obstacles.primitives.segment_distance_rows` call per evaluation by
+    the constraint's own :class:`~posture.obstacles.links.LinkPairs`
+    (:meth:`~posture.obstacles.links.LinkPairs.segment_rows`, its placements cached per
+    time), the others (cylinders, cones, envelopes) by their Python methods; the results
+    equal the Python path's (``compiled=False``) to rounding.
+
     Args:
         layout: :func:`clearance_layout` of a constraint of this structure.
+        compiled: Use the compiled kernels where they exist; ``False`` evaluates every
+            row pair by pair in Python (the reference the tests compare against).
     """
 
-    def __init__(self, layout: tuple[tuple[Any, ...], tuple[tuple[int, int, int], ...]]):
+    def __init__(
+        self,
+        layout: tuple[tuple[Any, ...], tuple[tuple[int, int, int], ...]],
+        compiled: bool = True,
+    ):
         self.links, self.rows = layout
         self.count = len(self.rows)
         self.width = 6 * len(self.links)
+        self.compiled = bool(compiled)
         self.constraint: Any = None
         self.evaluations = 0
         self._offsets = np.zeros(self.count)
         self._radii: tuple[float, ...] = ()
-        self._last: tuple[bytes, np.ndarray, np.ndarray, dict] | None = None
+        self._margins = np.zeros(self.count)
+        self._row_radii = np.zeros(self.count)
+        self._row_link = np.array([link for _, link, _ in self.rows], dtype=np.int64)
+        # Columns of each row's six end-point coordinates in the Jacobian, (c, 6).
+        self._columns = 6 * self._row_link[:, None] + np.arange(6)
+        self._pairs: LinkPairs | None = None
+        self._order = np.zeros(0, dtype=np.int64)
+        self._kernel_rows = np.zeros(self.count, dtype=bool)
+        self._axes: tuple[float, np.ndarray] | None = None
+        self._last: tuple[bytes, np.ndarray, np.ndarray, _RowGeometry] | None = None
+        self._found: tuple[bytes, dict[tuple[int, int], Any]] | None = None
         self._sparsity: Any = None
         self._curvature_sparsity: Any = None
         self._functions: dict[str, Any] = {}
@@ -846,38 +912,113 @@ class ClearanceRows:
         self._offsets = np.zeros(self.count) if offsets is None else np.asarray(offsets, float)
         self.constraint = constraint
         self._radii = tuple(link.radius for link in links)
+        self._row_radii = np.array([self._radii[link] for link in self._row_link], dtype=float)
+        obstacles = constraint.obstacles
+        self._margins = np.array([obstacles[o].margin for o, _, _ in self.rows], dtype=float)
+        self._pairs = None
+        if self.compiled and self.count:
+            pairs = _link_pairs(constraint)
+            # LinkPairs orders its rows as clearance_layout does (obstacle, protected link,
+            # primitive) and its links by index in the link set; ours by first use.
+            position = {id(link): k for k, link in enumerate(links)}
+            self._order = np.array(
+                [position[id(pairs.link_set.links[i])] for i in pairs.links], dtype=np.int64
+            )
+            same = len(pairs) == self.count and all(
+                (o, k) == (po, pk)
+                for (o, _, k), (po, _, pk) in zip(self.rows, pairs.rows, strict=True)
+            )
+            if not same or np.any(self._order[pairs.link_row] != self._row_link):
+                raise SolverError("internal error: link pairs in another order than the rows")
+            self._pairs = pairs
+            self._kernel_rows = pairs.codes >= 0
+        self._axes = None
         self._last = None
+        self._found = None
 
     def evaluate(self, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Values (c,) and Jacobian (c, 6 L) at the stacked end points ``ends`` (6 L,)."""
-        self._distances(ends)
-        return self._last[1], self._last[2]  # type: ignore[index]
+        last = self._evaluated(ends)
+        return last[1], last[2]
 
-    def _distances(self, ends: np.ndarray) -> dict[tuple[int, int], Any]:
-        """The segment distances of every (obstacle, link) pair at ``ends``, cached."""
+    def _evaluated(self, ends: np.ndarray) -> tuple[bytes, np.ndarray, np.ndarray, _RowGeometry]:
+        """(key, values, Jacobian, geometry) at ``ends``, cached."""
         if self.constraint is None:
             raise SolverError("internal error: clearance rows evaluated before bind()")
         ends = np.asarray(ends, dtype=float).reshape(-1)
         key = ends.tobytes()
         if self._last is not None and self._last[0] == key:
-            return self._last[3]
+            return self._last
         self.evaluations += 1
+        if self._pairs is None:
+            geometry, grad_a, grad_b = self._python_rows(ends)
+        else:
+            geometry, grad_a, grad_b = self._compiled_rows(ends)
+        values = geometry.distance - self._margins - self._offsets
+        jac = np.zeros((self.count, self.width))
+        jac[np.arange(self.count)[:, None], self._columns] = np.hstack([grad_a, grad_b])
+        self._last = (key, values, jac, geometry)
+        return self._last
+
+    def _compiled_rows(self, ends: np.ndarray) -> tuple[_RowGeometry, np.ndarray, np.ndarray]:
+        """Every row by :meth:`LinkPairs.segment_rows` (one compiled call), gradients too."""
+        pairs = self._pairs
+        assert pairs is not None  # internal invariant: compiled and bound
+        u = ends.reshape(-1, 2, 3)
+        m1, m2 = u[:, 0], u[:, 1]
+        t = float(self.constraint.time)
+        distance, lam, normal, grad_a, grad_b, _ = pairs.segment_rows(
+            m1[self._order], m2[self._order], t
+        )
+        a, b = m1[self._row_link], m2[self._row_link]
+        point = a + lam[:, None] * (b - a)
+        return _RowGeometry(distance, lam, point, normal), grad_a, grad_b
+
+    def _python_rows(self, ends: np.ndarray) -> tuple[_RowGeometry, np.ndarray, np.ndarray]:
+        """Every row by :meth:`Obstacle.segment_distances`, pair by pair, gradients too."""
+        found = self._distances(ends)
+        rows = [found[(o, link)][k] for o, link, k in self.rows]
+        geometry = _RowGeometry(
+            np.array([d.distance for d in rows], dtype=float),
+            np.array([d.lam for d in rows], dtype=float),
+            np.array([d.point for d in rows], dtype=float).reshape(-1, 3),
+            np.array([d.normal for d in rows], dtype=float).reshape(-1, 3),
+        )
+        grad_a = np.array([d.grad_start for d in rows], dtype=float).reshape(-1, 3)
+        grad_b = np.array([d.grad_end for d in rows], dtype=float).reshape(-1, 3)
+        return geometry, grad_a, grad_b
+
+    def _distances(self, ends: np.ndarray) -> dict[tuple[int, int], Any]:
+        """The Python segment distances of every (obstacle, link) pair at ``ends``, cached.
+
+        The reference path (``compiled=False``), and the full
+        :class:`~posture.obstacles.primitives.SegmentDistance` of each pair (closest
+        points, features) for diagnostics.
+        """
+        if self.constraint is None:
+            raise SolverError("internal error: clearance rows evaluated before bind()")
+        ends = np.asarray(ends, dtype=float).reshape(-1)
+        key = ends.tobytes()
+        if self._found is not None and self._found[0] == key:
+            return self._found[1]
         obstacles = self.constraint.obstacles
         t = float(self.constraint.time)
-        values = np.empty(self.count)
-        jac = np.zeros((self.count, self.width))
         found: dict[tuple[int, int], Any] = {}
-        for r, (o, link, k) in enumerate(self.rows):
-            pair = found.get((o, link))
-            if pair is None:
+        for o, link, _ in self.rows:
+            if (o, link) not in found:
                 a, b = ends[6 * link : 6 * link + 3], ends[6 * link + 3 : 6 * link + 6]
-                pair = found[(o, link)] = obstacles[o].segment_distances(a, b, self._radii[link], t)
-            d = pair[k]
-            values[r] = d.distance - obstacles[o].margin - self._offsets[r]
-            jac[r, 6 * link : 6 * link + 3] = d.grad_start
-            jac[r, 6 * link + 3 : 6 * link + 6] = d.grad_end
-        self._last = (key, values, jac, found)
+                found[(o, link)] = obstacles[o].segment_distances(a, b, self._radii[link], t)
+        self._found = (key, found)
         return found
+
+    def _obstacle_axes(self, t: float) -> np.ndarray:
+        """Each row's obstacle-frame axes at time ``t``, world, (c, 3, 3); cached per time."""
+        if self._axes is None or self._axes[0] != t:
+            obstacles = self.constraint.obstacles  # type: ignore[union-attr]
+            frames = [obstacle.pose.at(t).rotation for obstacle in obstacles]
+            axes = np.array([frames[o] for o, _, _ in self.rows], dtype=float).reshape(-1, 3, 3)
+            self._axes = (t, axes)
+        return self._axes[1]
 
     def curvature(self, ends: np.ndarray, rows: Sequence[int] | None = None) -> np.ndarray:
         r"""Hessian of each row with respect to its link's end points u = (m1, m2), (c, 6, 6).
@@ -893,49 +1034,88 @@ class ClearanceRows:
         the second term only when lambda is strictly inside (0, 1) (the closest point
         moves along the link; at an end it stays there) and delta^T G delta > 0 (a link
         parallel to a face has a kink, not a curvature). G is the forward difference of
-        the analytic normal n (3 point queries, h = 1e-6 m). It is zero inside a solid,
-        where the normal jumps between faces, and for rows farther than
+        the analytic normal n along the obstacle frame's axes (3 point queries per row,
+        h = 1e-6 m: for the compiled primitives all rows' queries in one kernel call, as
+        zero-length segments; for the others their Python ``point_distance``). It is zero
+        inside a solid, where the normal jumps between faces, and for rows farther than
         :data:`CURVATURE_RANGE` from their margin, whose multipliers are negligible (the
-        Hessian of the Lagrangian weighs each row's curvature by its multiplier).
+        Hessian of the Lagrangian weighs each row's curvature by its multiplier). The
+        difference quotient amplifies the rounding of n by 1 / h: G, and so this Hessian,
+        agree between the compiled and the Python path to about 1e-10 |G|, not 1e-16. A
+        link whose axis touches the solid (within 1e-15 m: a plane it crosses, whose
+        distance is 0 to rounding) gets no curvature either.
 
         Args:
             ends: Stacked end points, (6 L,) [m].
             rows: Only these rows (the others are zero); default all.
         """
-        found = self._distances(ends)
         ends = np.asarray(ends, dtype=float).reshape(-1)
-        obstacles = self.constraint.obstacles  # type: ignore[union-attr]
+        geometry = self._evaluated(ends)[3]
         t = float(self.constraint.time)  # type: ignore[union-attr]
         out = np.zeros((self.count, 6, 6))
-        h = 1e-6
-        eye = np.eye(3)
-        for r in range(self.count) if rows is None else rows:
-            o, link, k = self.rows[r]
-            d = found[(o, link)][k]
-            obstacle = obstacles[o]
-            if d.distance + self._radii[link] <= 0.0:
-                continue
-            if d.distance - obstacle.margin > CURVATURE_RANGE:
-                continue
-            placement = obstacle.pose.at(t)
-            rot, origin = placement.rotation, placement.translation
-            prim = obstacle.primitives[k]
-            m = rot.T @ (d.point - origin)
-            n0 = rot.T @ d.normal
-            g = np.empty((3, 3))
-            for j in range(3):
-                g[:, j] = (prim.point_distance(m + h * eye[j], t).gradient - n0) / h
-            g = rot @ (0.5 * (g + g.T)) @ rot.T
-            lam = d.lam
-            b = np.hstack([(1.0 - lam) * eye, lam * eye])
-            hess = b.T @ g @ b
-            delta = ends[6 * link + 3 : 6 * link + 6] - ends[6 * link : 6 * link + 3]
-            along = float(delta @ g @ delta)
-            if 0.0 < lam < 1.0 and along > 1e-12 * max(float(delta @ delta), 1e-12):
-                cross = np.concatenate([-d.normal, d.normal]) + b.T @ (g @ delta)
-                hess -= np.outer(cross, cross) / along
-            out[r] = hess
+        picked = np.arange(self.count) if rows is None else np.asarray(rows, dtype=np.int64)
+        picked = picked.reshape(-1)
+        keep = (geometry.distance[picked] + self._row_radii[picked] > _TOUCHING) & (
+            geometry.distance[picked] - self._margins[picked] <= CURVATURE_RANGE
+        )
+        picked = picked[keep]
+        if not picked.size:
+            return out
+        axes = self._obstacle_axes(t)
+        g = np.empty((picked.size, 3, 3))
+        if self._pairs is None:
+            kernel = np.zeros(picked.size, dtype=bool)
+        else:
+            kernel = self._kernel_rows[picked]
+        if np.any(kernel):
+            g[kernel] = self._compiled_normal_jacobians(geometry, axes, picked[kernel], t)
+        for s in np.flatnonzero(~kernel).tolist():
+            r = int(picked[s])
+            g[s] = self._python_normal_jacobian(geometry, axes[r], r, t)
+        u = ends.reshape(-1, 2, 3)
+        link = self._row_link[picked]
+        delta = np.ascontiguousarray(u[link, 1] - u[link, 0])
+        _distance_curvature(
+            picked, g, np.ascontiguousarray(axes[picked]), geometry.lam, geometry.normal, delta, out
+        )
         return out
+
+    def _compiled_normal_jacobians(
+        self, geometry: _RowGeometry, axes: np.ndarray, rows: np.ndarray, t: float
+    ) -> np.ndarray:
+        """Forward differences dn/dm in the obstacle frames of compiled rows, (k, 3, 3).
+
+        Column j of row r: (R^T n(m + h R e_j) - R^T n(m)) / h, R the obstacle's axes:
+        all 3 k normals in one kernel call, each point a zero-length segment.
+        """
+        pairs = self._pairs
+        assert pairs is not None  # internal invariant: compiled rows
+        h = _NORMAL_STEP
+        rot = axes[rows]
+        # points[r, j] = m_r + h R_r e_j (the obstacle axes are the columns of R).
+        points = (geometry.point[rows][:, None, :] + h * rot.transpose(0, 2, 1)).reshape(-1, 3)
+        found = pairs.point_rows(np.repeat(rows, 3), points, t)
+        normals = found.normal.reshape(-1, 3, 3)  # [r, j]: n at m + h R e_j, world
+        local = np.einsum("rai,rja->rij", rot, normals)  # [r, :, j] = R^T n_j
+        n0 = np.einsum("rai,ra->ri", rot, geometry.normal[rows])
+        return (local - n0[:, :, None]) / h
+
+    def _python_normal_jacobian(
+        self, geometry: _RowGeometry, rot: np.ndarray, r: int, t: float
+    ) -> np.ndarray:
+        """Forward differences dn/dm of row ``r`` in its obstacle's frame, (3, 3), by Python."""
+        o, _, k = self.rows[r]
+        obstacle = self.constraint.obstacles[o]  # type: ignore[union-attr]
+        origin = obstacle.pose.at(t).translation
+        prim = obstacle.primitives[k]
+        h = _NORMAL_STEP
+        m = rot.T @ (geometry.point[r] - origin)
+        n0 = rot.T @ geometry.normal[r]
+        g = np.empty((3, 3))
+        eye = np.eye(3)
+        for j in range(3):
+            g[:, j] = (prim.point_distance(m + h * eye[j], t).gradient - n0) / h
+        return g
 
     def sparsity(self) -> Any:
         """Sparsity of the Jacobian, (c, 6 L): row r depends on its link's six coordinates."""
@@ -1001,6 +1181,54 @@ class ClearanceRows:
         return fn
 
 
+@_jit
+def _distance_curvature(rows, g, rot, lam, normal, delta, out):  # noqa: ANN001, ANN202
+    """The distance Hessians of :meth:`ClearanceRows.curvature` from dn/dm, compiled.
+
+    Row ``rows[k]`` of ``out`` (c, 6, 6) from ``g[k]``, the forward differences of the
+    normal in the obstacle frame ``rot[k]`` (3, 3), and ``delta[k]`` = m2 - m1; ``lam``
+    and ``normal`` are indexed by row: G = R sym(g) R^T, then B^T G B and, when the
+    closest point moves along the link, the rank-one correction.
+    """
+    big = np.empty((3, 3))
+    sym = np.empty((3, 3))
+    gd = np.empty(3)
+    cross = np.empty(6)
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        for i in range(3):
+            for j in range(3):
+                sym[i, j] = 0.5 * (g[k, i, j] + g[k, j, i])
+        for i in range(3):
+            for j in range(3):
+                s = 0.0
+                for a in range(3):
+                    acc = 0.0
+                    for b in range(3):
+                        acc += sym[a, b] * rot[k, j, b]
+                    s += rot[k, i, a] * acc
+                big[i, j] = s
+        w, v = 1.0 - lam[r], lam[r]
+        for i in range(3):
+            for j in range(3):
+                out[r, i, j] = w * w * big[i, j]
+                out[r, i, j + 3] = w * v * big[i, j]
+                out[r, i + 3, j] = v * w * big[i, j]
+                out[r, i + 3, j + 3] = v * v * big[i, j]
+        along, length = 0.0, 0.0
+        for i in range(3):
+            gd[i] = big[i, 0] * delta[k, 0] + big[i, 1] * delta[k, 1] + big[i, 2] * delta[k, 2]
+            along += delta[k, i] * gd[i]
+            length += delta[k, i] * delta[k, i]
+        if 0.0 < v < 1.0 and along > 1e-12 * max(length, 1e-12):
+            for i in range(3):
+                cross[i] = -normal[r, i] + w * gd[i]
+                cross[i + 3] = normal[r, i] + v * gd[i]
+            for i in range(6):
+                for j in range(6):
+                    out[r, i, j] -= cross[i] * cross[j] / along
+
+
 @functools.cache
 def _clearance_callback_class() -> type:
     """The CasADi callback class of :class:`ClearanceRows` (defined once CasADi is imported)."""
@@ -1017,6 +1245,7 @@ def _clearance_callback_class() -> type:
             ca.Callback.__init__(self)
             self.rows, self.level = rows, level
             self._derivative: Any = None
+            self._zeros = ca.DM(ca.Sparsity(rows.count * rows.width, rows.count))
             self.construct(name, {"enable_fd": False})
 
         def get_n_in(self) -> int:
@@ -1039,13 +1268,16 @@ def _clearance_callback_class() -> type:
             return self.rows.curvature_sparsity() if i == 0 else ca.Sparsity(c * w, c)
 
         def eval(self, arg: Sequence[Any]) -> list[Any]:
+            # The input is dense (get_sparsity_in): its nonzeros are the vector, and
+            # reading them is several times faster than NumPy's conversion of a DM. Dense
+            # outputs are returned as arrays, which CasADi converts faster than a DM.
+            ends = np.array(arg[0].nonzeros(), dtype=float)
             if self.level == 2:
-                c, w = self.rows.count, self.rows.width
-                hess = self.rows.curvature(np.array(arg[0], dtype=float))
-                return [self.rows.curvature_dm(hess), ca.DM(ca.Sparsity(c * w, c))]
-            values, jac = self.rows.evaluate(np.array(arg[0], dtype=float))
+                hess = self.rows.curvature(ends)
+                return [self.rows.curvature_dm(hess), self._zeros]
+            values, jac = self.rows.evaluate(ends)
             if self.level == 0:
-                return [ca.DM(values)]
+                return [values]
             return [self.rows.sparse(jac)]
 
         def has_jacobian(self) -> bool:
@@ -1102,11 +1334,17 @@ class FirasPotential:
 
     Args:
         layout: :func:`clearance_layout` of a potential of this structure.
+        compiled: Distances by the compiled kernels where they exist (see
+            :class:`ClearanceRows`); ``False``: every row in Python.
     """
 
-    def __init__(self, layout: tuple[tuple[Any, ...], tuple[tuple[int, int, int], ...]]):
-        self.rows = ClearanceRows(layout)
-        self.floor_rows = ClearanceRows(layout)
+    def __init__(
+        self,
+        layout: tuple[tuple[Any, ...], tuple[tuple[int, int, int], ...]],
+        compiled: bool = True,
+    ):
+        self.rows = ClearanceRows(layout, compiled)
+        self.floor_rows = ClearanceRows(layout, compiled)
         self.width = self.rows.width
         self.term: Any = None
         self._rho_0 = np.zeros(0)
@@ -1213,6 +1451,7 @@ def _potential_callback_class() -> type:
             ca.Callback.__init__(self)
             self.potential, self.level = potential, level
             self._derivative: Any = None
+            self._zeros = ca.DM(ca.Sparsity(potential.width, 1))
             self.construct(name, {"enable_fd": False})
 
         def get_n_in(self) -> int:
@@ -1235,13 +1474,13 @@ def _potential_callback_class() -> type:
             return ca.Sparsity.dense(w, w) if i == 0 else ca.Sparsity(w, 1)
 
         def eval(self, arg: Sequence[Any]) -> list[Any]:
-            ends = np.array(arg[0], dtype=float).reshape(-1)
+            # Dense input and outputs: read the nonzeros, return arrays (faster than DMs).
+            ends = np.array(arg[0].nonzeros(), dtype=float)
             if self.level == 0:
-                return [ca.DM(self.potential.value(ends))]
+                return [self.potential.value(ends)]
             if self.level == 1:
-                return [ca.DM(self.potential.gradient(ends).reshape(1, -1))]
-            w = self.potential.width
-            return [ca.DM(self.potential.hessian(ends)), ca.DM(ca.Sparsity(w, 1))]
+                return [self.potential.gradient(ends).reshape(1, -1)]
+            return [self.potential.hessian(ends), self._zeros]
 
         def has_jacobian(self) -> bool:
             return self.level < 2

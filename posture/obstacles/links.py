@@ -38,6 +38,7 @@ from posture.jit import jit as _jit
 from posture.obstacles.compound import Obstacle
 from posture.obstacles.primitives import (
     SegmentDistance,
+    SegmentRows,
     kernel_code,
     kernel_parameters,
     segment_distance_rows,
@@ -481,6 +482,9 @@ class LinkPairs:
         )
         self._fast_rows3 = tuple(np.concatenate([a] * 3) for a in self._fast_rows)
         self._where3 = np.concatenate([fast, fast + count, fast + 2 * count])
+        # Position of each compiled pair among the compiled rows (-1: a Python pair).
+        self._fast_index = np.full(count, -1, dtype=np.int64)
+        self._fast_index[fast] = np.arange(fast.size)
         self._link_row3 = np.concatenate([self.link_row] * 3)
         # Python pairs, grouped by (obstacle, link): one segment_distances call each.
         slow: dict[tuple[int, int], list[tuple[int, int]]] = {}
@@ -544,6 +548,111 @@ class LinkPairs:
         _link_points(fpos, frot, fjac, self._end_frame, self._end_offset, ends, end_jac)
         return starts, ends, start_jac, end_jac
 
+    def segment_rows(
+        self, starts: np.ndarray, ends: np.ndarray, t: float = 0.0, end_points: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Distances of every pair for given end points of the used links (no Jacobians).
+
+        The geometric half of :meth:`evaluate`, for callers that hold the end points
+        themselves (the CasADi callbacks of :mod:`posture.casadi_terms`): the compiled
+        pairs in one :func:`~posture.obstacles.primitives.segment_distance_rows` call,
+        the others through :meth:`Obstacle.segment_distances`.
+
+        Args:
+            starts: m1 of each used link, world, (L, 3) [m], in the order of :attr:`links`.
+            ends: m2 of each used link, world, (L, 3) [m].
+            t: Time [s] (moving obstacles).
+            end_points: Also the rows of the end points (``ends`` of :meth:`evaluate`).
+
+        Returns:
+            ``(distance, lam, normal, grad_start, grad_end, link_row)``: (P,), (P,),
+            (P, 3), (P, 3), (P, 3) and (P,) as in :class:`PairDistances` (3P rows with
+            ``end_points``).
+        """
+        count = len(self.rows)
+        total = 3 * count if end_points else count
+        distance, lam, normal = np.empty(total), np.empty(total), np.empty((total, 3))
+        grad_a, grad_b = np.empty((total, 3)), np.empty((total, 3))
+        fast = self.fast
+        if fast.size:
+            rot, origin = self.placements(t, end_points)
+            rows = self.link_row[fast]
+            a, b = starts[rows], ends[rows]
+            codes, parameters, radii = self._fast_rows3 if end_points else self._fast_rows
+            if end_points:
+                a, b = np.concatenate([a, a, b]), np.concatenate([b, a, b])
+            found = segment_distance_rows(codes, parameters, rot, origin, a, b, radii)
+            where = self._where3 if end_points else fast
+            distance[where], normal[where] = found.distance, found.normal
+            grad_a[where], grad_b[where] = found.grad_start, found.grad_end
+            lam[fast] = found.lam[: fast.size]
+        for o, i, entries in self._slow:
+            row = self.links.index(i)
+            radius = self.link_set.links[i].radius
+            obstacle = self.obstacles[o]
+            out = obstacle.segment_distances(starts[row], ends[row], radius, t)
+            points = (
+                (obstacle.point_distances(starts[row], t), obstacle.point_distances(ends[row], t))
+                if end_points
+                else ()
+            )
+            for r, p in entries:
+                d = out[p]
+                assert d is not None  # internal invariant: no cutoff
+                distance[r], lam[r], normal[r] = d.distance, d.lam, d.normal
+                grad_a[r], grad_b[r] = d.grad_start, d.grad_end
+                for k, found_points in enumerate(points, start=1):
+                    point = found_points[p]
+                    distance[r + k * count] = point.distance - radius
+                    normal[r + k * count] = point.gradient
+                    grad_a[r + k * count] = point.gradient
+                    grad_b[r + k * count] = 0.0
+        rows = self.link_row
+        if end_points:
+            # The end-point rows are zero-length segments at m1 (lambda 0) and at m2 (whose
+            # gradient belongs to m2's Jacobian: lambda 1).
+            lam[count : 2 * count] = 0.0
+            lam[2 * count :] = 1.0
+            grad_b[2 * count :] += grad_a[2 * count :]
+            grad_a[2 * count :] = 0.0
+            rows = self._link_row3
+        return distance, lam, normal, grad_a, grad_b, rows
+
+    def point_rows(self, pairs: np.ndarray, points: np.ndarray, t: float = 0.0) -> SegmentRows:
+        """Distances of points to the primitives of compiled pairs, in one kernel call.
+
+        Each point is a zero-length segment, so the results are the primitives'
+        :meth:`~posture.obstacles.primitives.Primitive.point_distance` (distance, world
+        normal) to rounding.
+
+        Args:
+            pairs: The pair of each point, (k,) int, each with a compiled kernel (in
+                :attr:`fast`).
+            points: The points, world, (k, 3) [m].
+            t: Time [s] (moving obstacles).
+
+        Returns:
+            The :class:`~posture.obstacles.primitives.SegmentRows` (no capsule radius).
+
+        Raises:
+            InvalidInput: If a pair has no compiled kernel.
+        """
+        index = self._fast_index[np.asarray(pairs, dtype=np.int64).reshape(-1)]
+        if np.any(index < 0):
+            raise InvalidInput("pairs: point_rows answers only pairs with a compiled kernel")
+        points = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
+        rot, origin = self.placements(t)
+        codes, parameters, _ = self._fast_rows
+        return segment_distance_rows(
+            codes[index],
+            parameters[index],
+            rot[index],
+            origin[index],
+            points,
+            points,
+            np.zeros(index.size),
+        )
+
     def evaluate(
         self,
         kin: Kinematics,
@@ -570,55 +679,9 @@ class LinkPairs:
             The :class:`PairDistances` (P or 3P rows).
         """
         starts, ends_, start_jac, end_jac = self._endpoints(kin, columns)
-        count = len(self.rows)
-        total = 3 * count if ends else count
-        distance, lam, normal = np.empty(total), np.empty(total), np.empty((total, 3))
-        grad_a, grad_b = np.empty((total, 3)), np.empty((total, 3))
-        fast = self.fast
-        if fast.size:
-            rot, origin = self.placements(t, ends)
-            rows = self.link_row[fast]
-            a, b = starts[rows], ends_[rows]
-            codes, parameters, radii = self._fast_rows3 if ends else self._fast_rows
-            if ends:
-                a, b = np.concatenate([a, a, b]), np.concatenate([b, a, b])
-            found = segment_distance_rows(codes, parameters, rot, origin, a, b, radii)
-            where = self._where3 if ends else fast
-            distance[where], normal[where] = found.distance, found.normal
-            grad_a[where], grad_b[where] = found.grad_start, found.grad_end
-            lam[fast] = found.lam[: fast.size]
-        for o, i, entries in self._slow:
-            row = self.links.index(i)
-            radius = self.link_set.links[i].radius
-            obstacle = self.obstacles[o]
-            out = obstacle.segment_distances(starts[row], ends_[row], radius, t)
-            points = (
-                (obstacle.point_distances(starts[row], t), obstacle.point_distances(ends_[row], t))
-                if ends
-                else ()
-            )
-            for r, p in entries:
-                d = out[p]
-                assert d is not None  # internal invariant: no cutoff
-                distance[r], lam[r], normal[r] = d.distance, d.lam, d.normal
-                grad_a[r], grad_b[r] = d.grad_start, d.grad_end
-                for k, found_points in enumerate(points, start=1):
-                    point = found_points[p]
-                    distance[r + k * count] = point.distance - radius
-                    normal[r + k * count] = point.gradient
-                    grad_a[r + k * count] = point.gradient
-                    grad_b[r + k * count] = 0.0
-        rows = self.link_row
-        if ends:
-            # The end-point rows are zero-length segments at m1 (lambda 0) and at m2 (whose
-            # gradient belongs to m2's Jacobian: lambda 1).
-            lam[count : 2 * count] = 0.0
-            lam[2 * count :] = 1.0
-            grad_b[2 * count :] += grad_a[2 * count :]
-            grad_a[2 * count :] = 0.0
-            rows = self._link_row3
+        distance, lam, normal, grad_a, grad_b, rows = self.segment_rows(starts, ends_, t, ends)
         # d distance / dq = g_1^T J_m1 + g_2^T J_m2 (eq. 20: n^T J_m, m the closest point).
-        gradient = np.empty((total, start_jac.shape[2]))
+        gradient = np.empty((distance.size, start_jac.shape[2]))
         _pair_gradients(rows, grad_a, grad_b, start_jac, end_jac, gradient)
         return PairDistances(
             distance, gradient, lam, normal, grad_a, grad_b, rows, start_jac, end_jac

@@ -50,24 +50,27 @@ search, and the box and cylinder cases a case analysis, that CasADi cannot write
 approximation; a limited-memory Hessian took hundreds of iterations more. The obstacles
 make the problem nonconvex, so ``constrained`` and ``weighted`` first solve the
 obstacle-free problem: if its posture keeps every margin it is the answer, otherwise the
-full problem is solved from it and from q0, and the better result is kept (see
-:func:`_solve_once`); ``feasibility_first`` reaches without the obstacles, then solves
-with them; ``nested`` holds the clearances of y*(z) in its outer problem (slow, and not
-reliable with obstacles). Moving obstacles are placed at the constraint's time, as in
-:meth:`posture.task.Task.evaluate`. ``Result.info`` holds ``clear``, ``clearances`` and
-each row's multiplier, d(objective)/d(margin).
+full problem is solved from three starts (the clear posture nearest to it, q0, a seeded
+blend of q0) and the best result is kept (see :func:`_solve_once`): the long runs with
+obstacles amplify rounding, and with two starts the minimum found on reach_into_box and
+look_past_panel depended on it; ``feasibility_first`` reaches without the obstacles, then
+solves with them; ``nested`` holds the clearances of y*(z) in its outer problem with a
+limited-memory Hessian (slow; it converges on reach_past_shelf_edge and reach_into_box,
+not on reach_under_table and look_past_panel). Moving obstacles are placed at the
+constraint's time, as in :meth:`posture.task.Task.evaluate`. ``Result.info`` holds
+``clear``, ``clearances`` and each row's multiplier, d(objective)/d(margin).
 
 Soft obstacles (``hard = false``, Khatib eqs. 17-18, 23-25): the FIRAS potential of
-:class:`posture.obstacles.ObstaclePotential`, U = sum_r 1/2 eta (1/rho_r - 1/rho_0)^2 over
-the (obstacle, protected link, primitive) rows within rho_0, rho_r = d_r - margin, is a
-term of the objective. In the SX graph its unweighted value is a placeholder
+:class:`posture.obstacles.ObstaclePotential`, U = sum_r 1/2 eta (1/rho_r - 1/rho_0)^2
+over the (obstacle, protected link, primitive) rows within rho_0, rho_r = d_r - margin,
+is a term of the objective. In the SX graph its unweighted value is a placeholder
 (:attr:`TaskNLP.u`); the MX graph of each solver puts in its place a callback of the
 symbolic capsule end points (:class:`posture.casadi_terms.FirasPotential`) that evaluates
 the rows with the NumPy primitives and U with the NumPy ``firas`` itself (its rho_min
-continuation included), with the gradient sum U'(rho) grad rho and the Hessian
-sum U''(rho) grad rho grad rho^T + U'(rho) hess rho (the distance curvature of
-:meth:`~posture.casadi_terms.ClearanceRows.curvature`; the kinematic curvature through the
-end points is CasADi's): IPOPT minimises the NumPy potential with exact derivatives
+continuation included), with the gradient sum U'(rho) grad rho and the Hessian sum
+U''(rho) grad rho grad rho^T + U'(rho) hess rho (the distance curvature of
+:meth:`~posture.casadi_terms.ClearanceRows.curvature`; the kinematic curvature through
+the end points is CasADi's): IPOPT minimises the NumPy potential with exact derivatives
 wherever it is smooth. The obstacle-free problem is solved first, as for hard obstacles:
 if its posture leaves every protected link beyond rho_0 (and keeps the hard margins), the
 potential is zero there, its least value, and that posture is the answer. If it puts a
@@ -75,15 +78,15 @@ link inside a soft obstacle's margin (rho < 0, where the barrier is finite only 
 rho_min continuation and a minimum found from there may stay inside), the soft obstacles
 are first held as hard ones (rho >= rho_floor = max(rho_min, 1e-3 rho_0), where U is
 finite, without the potential: the ``_hardened`` phase) and the full problem starts from
-that posture; otherwise from the obstacle-free posture; and from q0; the better result
-wins. The potential of a link has a kink where two features of a primitive are equally
-close to it (a forearm over a board, its wrist above the face and its elbow by the front
-edge); a minimum there is no KKT point and IPOPT cycles around it, so the runs with soft
-obstacles are watched (:class:`_IterateMonitor`): a run whose best iterate (feasible
-first, then the objective) has not improved for :data:`STALL_ITERATIONS` iterations is
-stopped and returns that iterate (``status = "no_descent"``).
-``Result.info["potential_clearances"]`` holds the smallest protected-link distance to each
-soft obstacle.
+that posture; otherwise from the obstacle-free posture; and from q0 and a blend of it;
+the best result wins. The potential of a link has a kink where two features of a
+primitive are equally close to it (a forearm over a board, its wrist above the face and
+its elbow by the front edge); a minimum there is no KKT point and IPOPT cycles around it,
+so the runs with soft obstacles are watched (:class:`_IterateMonitor`): a run whose best
+iterate (feasible first, then the objective) has not improved for
+:data:`STALL_ITERATIONS` iterations is stopped and returns that iterate (``status =
+"no_descent"``). ``Result.info["potential_clearances"]`` holds the smallest
+protected-link distance to each soft obstacle.
 
 Speed: the NLP of a task is built once per *task structure* (human, goal kinds and
 frames, hard flags, cost kinds and their joint sets, active joints, constraint counts,
@@ -113,6 +116,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import threading
 import time
 import weakref
@@ -982,10 +986,12 @@ class _Strategy:
         extra: Any = None,
         obstacles: bool = True,
         hardened: bool = False,
+        options: Mapping[str, Any] | None = None,
     ) -> _Phase:
         """A phase: with the obstacles, without them (``_free``), or soft ones as hard.
 
-        ``hardened``: the soft obstacles' rows as constraints, no potential (``_hardened``).
+        ``hardened``: the soft obstacles' rows as constraints, no potential (``_hardened``);
+        ``options``: IPOPT options of this phase over the call's.
         """
         nlp = self.nlp
         hardened = hardened and nlp.has_potential
@@ -1012,7 +1018,7 @@ class _Strategy:
         # The obstacle-free phases: _FREE_OPTIONS; from a near start also _NEAR_OPTIONS
         # and the slack box (each measured there, see _FREE_OPTIONS).
         free = not (full or hardened or rows)
-        base = self.free_opts if free else self.opts
+        base = {**(self.free_opts if free else self.opts), **(options or {})}
         solver = nlp.solver(label, f, g, options=base, **kwargs)
 
         def warm() -> Any:
@@ -1041,6 +1047,25 @@ class _Strategy:
             obstacles,
             hardened,
         )
+
+    def clearing(self) -> _Phase:
+        """The clear posture nearest a given one: min ||x - z||^2 s.t. goals and clearance.
+
+        z (the active joints of the obstacle-free optimum) is a parameter after p.
+        """
+        nlp = self.nlp
+
+        def build() -> _Phase:
+            z = nlp._ca.SX.sym("z", nlp.active.size)
+            f = nlp._ca.sumsqr(nlp.x - z)
+            # Only a start for the full problem: a capped run (a posture that clears after
+            # the cap still serves; one that does not is not used).
+            options = {
+                "ipopt.max_iter": min(CLEARING_ITERATIONS, int(self.settings["max_iterations"]))
+            }
+            return self._build("clearing", f, "ball", z, True, False, options)
+
+        return self._phase("clearing", build)
 
     def distance(self, obstacles: bool = True) -> _Phase:
         """Phase 1 of CONS-DOT: the squared hard-goal distance alone."""
@@ -1176,6 +1201,9 @@ def _run(
         phase=phase.name,
     )
 
+
+#: Most IPOPT iterations of the clearing phase (:meth:`_Strategy.clearing`), a start only.
+CLEARING_ITERATIONS = 100
 
 #: Iterations without a better iterate after which :class:`_IterateMonitor` stops a run.
 STALL_ITERATIONS = 40
@@ -1809,10 +1837,12 @@ def _solve_once(
     the hard obstacles and leaves every protected link beyond rho_0 of the soft ones, it
     is a solution of the full problem (the clearance rows are inactive there, with zero
     multipliers, and the potentials are zero, the least they can be, so a local minimum
-    without them is one with them). Otherwise the full problem is solved from that
-    posture and from x0, and the better feasible result wins: the obstacle-free posture
-    puts the end effector next to the goal (the start the projection method also tries),
-    x0 keeps the links on the side of the obstacles they start on. ``feasibility_first``
+    without them is one with them). Otherwise the full problem is solved from three
+    starts and the best feasible result wins: the obstacle-free posture, or the clear
+    posture nearest to it when a link is inside a hard obstacle's margin (the clearing
+    phase), or the soft obstacles held hard (the end effector next to the goal: the start
+    the projection method also tries); x0 (the links on the side of the obstacles they
+    start on); and a seeded blend of x0 towards a random posture. ``feasibility_first``
     minimises the distance without the obstacles, then solves the full ``constrained``
     problem from there.
     """
@@ -1850,9 +1880,24 @@ def _solve_once(
             # found from there may stay inside: start from the soft obstacles held as
             # hard ones instead, every link outside their margins.
             start = record(phase(hardened=True).run(nlp, free.x, p, extra)).x
+        elif nlp.has_clearance and not task.evaluate(q_free).clear:
+            # A link of the obstacle-free posture is inside a hard obstacle's margin: start
+            # from the clear posture nearest to it instead. From inside, IPOPT crept out
+            # with steps of 0.4 % for 130 iterations (reach_into_box) and ended in either
+            # of two minima 2 % apart, as rounding decided.
+            clearing = record(st.clearing().run(nlp, free.x, p, free.x))
+            if not _rank(task, nlp.full(clearing.x, q0))[0]:
+                start = clearing.x
         runs.append(record(full.run(nlp, start, p, extra)))
         if not state:
+            # x0 keeps the links on the side of the obstacles they start on; a blend of x0
+            # towards a seeded random posture is a third basin. Each of the three starts
+            # is the only one that finds the best minimum of some catalogue or benchmark
+            # task (look_past_panel: 0.544 from the blend, 11.15 from the other two).
             runs.append(record(full.run(nlp, x0, p, extra)))
+            lo, hi = nlp.bounds()
+            blend = next(itertools.islice(_starts(x0, lo, hi, 2, int(st.settings["seed"])), 1, 2))
+            runs.append(record(full.run(nlp, blend, p, extra)))
         best = min(runs, key=lambda r: _rank(task, nlp.full(r.x, q0)))
         return best, _iterations(log), log
     if strategy == "weighted":

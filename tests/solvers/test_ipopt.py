@@ -1043,3 +1043,26 @@ def test_nested_with_hard_obstacles_converges(name: str) -> None:
     _assert_clear(task, result)
     constrained = solve_ipopt(task, task.initial)
     assert result.objective == pytest.approx(constrained.objective, rel=1e-2)
+
+
+@pytest.mark.parametrize("name", ["reach_into_box", "look_past_panel"])
+def test_obstacle_optimum_does_not_hang_on_rounding(name: str, monkeypatch) -> None:
+    # IPOPT's long runs with hard obstacles amplify rounding: with only the runs from the
+    # obstacle-free optimum and from x0, a 1e-15 relative change of the distance curvature
+    # sent reach_into_box to 4.12 instead of 4.03 in half the runs, and look_past_panel to
+    # 11.15 instead of 0.544 in a quarter. The clearing start and the blended start make
+    # the best minimum the answer every time.
+    task = Task.from_toml(name)
+    reference = solve(task, method="projection")
+    curvature = terms.ClearanceRows.curvature
+    rng = np.random.default_rng(3)
+
+    def noisy(self, ends, rows=None):  # noqa: ANN001, ANN202
+        out = curvature(self, ends, rows)
+        return out * (1.0 + 1e-15 * rng.standard_normal(np.shape(out)))
+
+    monkeypatch.setattr(terms.ClearanceRows, "curvature", noisy)
+    for _ in range(3):
+        result = solve_ipopt(task, task.initial)
+        _assert_clear(task, result)
+        assert result.objective == pytest.approx(reference.objective, rel=1e-3)
