@@ -430,6 +430,7 @@ def main() -> None:
     parser.add_argument("--targets", type=int, default=100, help="targets of the reach suite")
     parser.add_argument("--nested-targets", type=int, default=20, help="nested runs per suite")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--mi-rounds", type=int, default=3, help="solves of each Mi target")
     parser.add_argument("--suites", default="mi10,reach,path,obstacles")
     parser.add_argument("--path-targets", type=int, default=40, help="targets of the path")
     parser.add_argument(
@@ -462,9 +463,16 @@ def main() -> None:
     ]
     suites = args.suites.split(",")
     if "mi10" in suites:
-        outcomes, builds = run_suite("mi10", mi_tasks(), runners, args.nested_targets)
-        lines += table("Mi et al. 2004 ten targets, iowa15", outcomes, builds) + [""]
-        lines += per_point(outcomes) + [""]
+        # Each point solved --mi-rounds times (interleaved with the other solvers), so
+        # that the medians of this small suite are not those of ten noisy samples.
+        rounds = args.mi_rounds
+        tasks = mi_tasks() * rounds
+        outcomes, builds = run_suite("mi10", tasks, runners, args.nested_targets)
+        title = "Mi et al. 2004 ten targets, iowa15"
+        if rounds > 1:
+            title += f", each solved {rounds} times"
+        lines += table(title, outcomes, builds) + [""]
+        lines += per_point({k: v[:10] for k, v in outcomes.items()}) + [""]
         lines += [
             "First IPOPT solve on a freshly loaded model: "
             f"{1e3 * model_setup():.2f} ms more than the next (the model's fingerprint and "
