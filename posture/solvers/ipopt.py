@@ -97,9 +97,10 @@ IPOPT starts from a posture on the targets: the projection solver's compiled SQP
 predictor where it applies (position goals, quadratic costs: a few SQP steps that reach the
 targets near the constrained minimum, :func:`_predicted_start`), else the least-norm Newton
 steps of :meth:`TaskNLP.guess`; its options are tuned for these small NLPs
-(:data:`_SPEED_OPTIONS`, and :data:`_FREE_OPTIONS` without obstacles: bound multipliers
-on the central path from a small barrier parameter, the ball's slacks boxed), so that a
-cold solve takes 7-9 iterations on the benchmark suites; ``warm_start=<previous
+(:data:`_SPEED_OPTIONS`; :data:`_FREE_OPTIONS` without obstacles; :data:`_NEAR_OPTIONS`
+from such a start: bound multipliers on the central path from a small barrier parameter,
+the ball's slacks boxed), so that a cold solve takes 7-9 iterations on the benchmark
+suites; ``warm_start=<previous
 result>`` reuses that solution's slacks and multipliers (a neighbouring target then takes
 about three iterations). Solves of one model are serialised
 (:mod:`posture.solvers.locking`): threads are safe but take turns.
