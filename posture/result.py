@@ -56,6 +56,47 @@ class Result:
     upper: np.ndarray | None = field(default=None, repr=False)
     info: dict[str, Any] = field(default_factory=dict, repr=False)
 
+    @classmethod
+    def from_evaluation(
+        cls,
+        ev: Any,
+        human: Any,
+        *,
+        iterations: int,
+        time_s: float,
+        status: str,
+        method: str,
+        info: dict[str, Any],
+    ) -> Result:
+        """The result of a solver whose posture was scored by ``Task.evaluate``.
+
+        Args:
+            ev: The :class:`posture.task.Evaluation` of the final posture.
+            human: The task's :class:`posture.humans.Human` (joint names and limits).
+            iterations: Solver iterations (all phases and starts).
+            time_s: Wall time of the solve [s].
+            status: A key of :data:`STATUSES`.
+            method: Solver method.
+            info: Solver-specific extras.
+        """
+        return cls(
+            q=ev.q,
+            joint_names=human.joint_names,
+            reached=ev.reached,
+            goal_errors=ev.goal_errors,
+            cost=ev.cost,
+            objective=ev.objective,
+            terms=ev.terms,
+            iterations=iterations,
+            time_s=time_s,
+            status=status,
+            method=method,
+            goal_details=ev.goal_details,
+            lower=human.lower,
+            upper=human.upper,
+            info=info,
+        )
+
     def limits_held(self, tol: float = 1e-9) -> bool:
         """Whether every joint is within its limits (to ``tol``)."""
         if self.lower is None or self.upper is None:

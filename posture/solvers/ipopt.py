@@ -925,22 +925,13 @@ def _result(
     status: str,
     info: dict[str, Any],
 ) -> Result:
-    # Same fields as posture.solvers.scipy_baseline._result.
-    return Result(
-        q=ev.q,
-        joint_names=task.human.joint_names,
-        reached=ev.reached,
-        goal_errors=ev.goal_errors,
-        cost=ev.cost,
-        objective=ev.objective,
-        terms=ev.terms,
+    return Result.from_evaluation(
+        ev,
+        task.human,
         iterations=iterations,
         time_s=time_s,
         status=status,
         method="ipopt",
-        goal_details=ev.goal_details,
-        lower=task.human.lower,
-        upper=task.human.upper,
         info=info,
     )
 
@@ -1872,7 +1863,8 @@ def _solve_once(
                 return runs[0], runs[0].iterations, log
         free = record(phase(obstacles=False).run(nlp, guessed, p, extra, near=near))
         q_free = nlp.full(free.x, q0)
-        if _hard_reached(task.evaluate(q_free)) and _potential_value(task, q_free) == 0.0:
+        ev_free = task.evaluate(q_free)
+        if _hard_reached(ev_free) and _potential_value(task, q_free) == 0.0:
             return _with_zero_clearance(free, full.name, nlp), _iterations(log), log
         start = free.x
         if nlp.has_potential and _inside_soft_margin(task, q_free):
@@ -1881,7 +1873,7 @@ def _solve_once(
             # found from there may stay inside: start from the soft obstacles held as
             # hard ones instead, every link outside their margins.
             start = record(phase(hardened=True).run(nlp, free.x, p, extra)).x
-        elif nlp.has_clearance and not task.evaluate(q_free).clear:
+        elif nlp.has_clearance and not ev_free.clear:
             # A link of the obstacle-free posture is inside a hard obstacle's margin: start
             # from the clear posture nearest to it instead. From inside, IPOPT crept out
             # with steps of 0.4 % for 130 iterations (reach_into_box) and ended in either

@@ -209,20 +209,12 @@ def _result(
     method: str,  # noqa: ANN001
     info: dict,
 ) -> Result:
-    return Result(
-        q=ev.q,
-        joint_names=task.human.joint_names,
-        reached=ev.reached,
-        goal_errors=ev.goal_errors,
-        cost=ev.cost,
-        objective=ev.objective,
-        terms=ev.terms,
+    return Result.from_evaluation(
+        ev,
+        task.human,
         iterations=iterations,
         time_s=time_s,
         status=status,
         method=method,
-        goal_details=ev.goal_details,
-        lower=task.human.lower,
-        upper=task.human.upper,
         info={**info, "clear": ev.clear, "clearances": ev.clearances},
     )

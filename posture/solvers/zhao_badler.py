@@ -337,21 +337,13 @@ def solve_projection(
     assert best is not None  # internal invariant: at least one start
     (infeasible, _, _), ev, run = best
     status = "infeasible" if infeasible else ("kkt" if run.status == "infeasible" else run.status)
-    return Result(
-        q=ev.q,
-        joint_names=task.human.joint_names,
-        reached=ev.reached,
-        goal_errors=ev.goal_errors,
-        cost=ev.cost,
-        objective=ev.objective,
-        terms=ev.terms,
+    return Result.from_evaluation(
+        ev,
+        task.human,
         iterations=total_iterations,
         time_s=time.perf_counter() - t0,
         status=status,
         method="projection",
-        goal_details=ev.goal_details,
-        lower=task.human.lower,
-        upper=task.human.upper,
         info={
             "evaluations": total_evaluations,
             "outer": run.outer,
