@@ -211,8 +211,8 @@ def _parse_q(text: str) -> list[float]:
 @app.command()
 def humans() -> None:
     """List the human models and population presets."""
-    from posture.anthropometry import preset, preset_names
     from posture.humans import catalogue
+    from posture.humans.anthropometry import preset, preset_names
 
     table = Table(title="Human models", show_edge=False)
     table.add_column("name")
@@ -232,7 +232,7 @@ def humans() -> None:
 @app.command()
 def tasks() -> None:
     """List the catalogue tasks."""
-    from posture.humans import _read_toml
+    from posture.humans.loading import _read_toml
     from posture.task import catalogue_tasks
 
     table = Table(title="Catalogue tasks", show_edge=False)
@@ -250,7 +250,7 @@ def motion(
     out: Annotated[str, typer.Option("--out", "-o", help="Trajectory JSON to write.")],
 ) -> None:
     """Simulate the reach motion of a task (Khatib 1986 operational-space control)."""
-    from posture.humans import _read_toml
+    from posture.humans.loading import _read_toml
     from posture.motion import motion_settings_from_spec, simulate_task
     from posture.task import Task, resolve_task_path
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from posture import Task, solve
-from posture.dh import load_dh_file
 from posture.humans import data_dir
+from posture.humans.dh import load_dh_file
 
 PAPER = load_dh_file(data_dir("humans") / "iowa15.toml").extras["paper_frame"]
 

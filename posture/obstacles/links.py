@@ -745,7 +745,7 @@ def human_links(
         HumanModelError: The human has no anthropometric body or lacks the frames.
         InvalidInput: An unknown link name (with the valid names).
     """
-    from posture.anthropometry import segment_mass
+    from posture.humans.anthropometry import segment_mass
 
     table = {row[0]: row for row in _FULL_BODY_LINKS}
     wanted = tuple(table) if names is None else tuple(names)

@@ -649,7 +649,7 @@ def _numeric(text: str) -> bool:
 
 def _base_model(mapping: Mapping[str, Any], task_source: str | None) -> tuple[str, str]:
     """The base task's model name (to scale) and a label for its human."""
-    from posture.anthropometry import preset_names
+    from posture.humans.anthropometry import preset_names
 
     human = mapping.get("human", "full_body")
     if isinstance(human, str):
@@ -678,7 +678,7 @@ def _resolve_humans(
     task_source: str | None,
     source: str | None,
 ) -> tuple[HumanChoice, ...]:
-    from posture.anthropometry import preset_names
+    from posture.humans.anthropometry import preset_names
 
     model, label = _base_model(mapping, task_source)
     if population is None:

@@ -368,8 +368,8 @@ class ViewerApp:
     # GUI ---------------------------------------------------------------------------------
 
     def _build_gui(self) -> None:
-        from posture.anthropometry import preset_names
         from posture.humans import catalogue
+        from posture.humans.anthropometry import preset_names
 
         gui = self.server.gui
         task = self.task
@@ -463,7 +463,7 @@ class ViewerApp:
             self._tls.syncing = previous
 
     def _on_preset(self, _: Any) -> None:
-        from posture.anthropometry import preset
+        from posture.humans.anthropometry import preset
 
         name = self._preset.value
         if name == _CUSTOM:

@@ -191,7 +191,7 @@ def full_body_geometry(human: Human) -> Any:
     reference = getattr(segment_map, "reference", None)
     if segment_map is None or human.body is None or human.body == reference:
         return base
-    from posture.anthropometry import scale_geometry_model
+    from posture.humans.scaling import scale_geometry_model
 
     return scale_geometry_model(
         base,

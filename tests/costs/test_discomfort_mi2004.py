@@ -159,7 +159,7 @@ def test_printed_eq_1_with_absolute_values_does_not_reproduce_table_1() -> None:
 
 @pytest.mark.parametrize("point", sorted(MI2004))
 def test_iowa15_default_weights_reproduce_table_1(point: int) -> None:
-    from posture.dh import load_dh_file
+    from posture.humans.dh import load_dh_file
 
     human = load_human("iowa15")
     assert human.nq == 15

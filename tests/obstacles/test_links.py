@@ -8,9 +8,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from posture.anthropometry import segment_mass
 from posture.exceptions import FrameNotFound, HumanModelError, InvalidInput
 from posture.humans import example_robot_data_file, load_human
+from posture.humans.anthropometry import segment_mass
 from posture.obstacles import (
     Box,
     Cone,

@@ -1,4 +1,4 @@
-"""Human models: loading, the world-frame convention, frames, postures."""
+"""Human models: the world-frame convention, frames, chains, postures, mass."""
 
 from __future__ import annotations
 
@@ -7,12 +7,10 @@ import pytest
 
 from posture.exceptions import (
     FrameNotFound,
-    HumanModelError,
     InvalidInput,
     JointNotFound,
-    UnknownHuman,
 )
-from posture.humans import Human, load_human
+from posture.humans import Human
 
 
 def test_full_body_structure(full_body: Human) -> None:
@@ -112,21 +110,6 @@ def test_bad_names_and_postures(full_body: Human) -> None:
     assert q[full_body.joint_index("right_elbow_Z")] == 0.5
 
 
-def test_unknown_human_lists_choices() -> None:
-    with pytest.raises(UnknownHuman, match="full_body.*iowa15"):
-        load_human("robot_that_does_not_exist")
-    with pytest.raises(HumanModelError, match="does not exist"):
-        load_human("missing_file.urdf")
-
-
-def test_user_urdf(tmp_path) -> None:
-    from posture.humans import example_robot_data_file
-
-    urdf = example_robot_data_file("human_description/robots/human.urdf")
-    human = load_human(str(urdf))
-    assert human.nq == 36 and human.name == "human"
-
-
 def test_center_of_mass_includes_pelvis(full_body: Human) -> None:
     import pinocchio as pin
 
@@ -141,50 +124,3 @@ def test_center_of_mass_includes_pelvis(full_body: Human) -> None:
     np.testing.assert_allclose(
         full_body.center_of_mass(q), total / full_body.total_mass, atol=1e-12
     )
-
-
-def _reach(human: Human) -> float:
-    q = human.neutral
-    return float(
-        np.linalg.norm(
-            human.frame_position(q, "right_shoulder") - human.frame_position(q, "right_fingertip")
-        )
-    )
-
-
-def test_scaling_follows_stature_and_mass(full_body: Human) -> None:
-    tall = load_human("full_body", stature=1.90, mass=90.0, sex="male")
-    short = load_human("full_body", stature=1.60, mass=55.0, sex="male")
-    assert tall.total_mass == pytest.approx(90.0, abs=1e-9)
-    assert short.total_mass == pytest.approx(55.0, abs=1e-9)
-    assert _reach(tall) / _reach(short) == pytest.approx(1.90 / 1.60, rel=1e-9)
-    assert _reach(full_body) == pytest.approx(_reach(load_human("full_body", sex="male")))
-    female = load_human("full_body", preset="female_p5")
-    assert female.body.sex == "female" and female.total_mass == pytest.approx(female.body.mass)
-    assert _reach(female) < _reach(load_human("male_p50")) < _reach(load_human("male_p95"))
-    # The scaled human still stands: the head top sits at its share of the stature.
-    head = female.frame_position(female.neutral, "head_top")[2]
-    foot = female.frame_position(female.neutral, "right_foot")[2]
-    assert 0.75 * 1.528 < head - foot < 1.528
-
-
-def test_bad_scaling_inputs() -> None:
-    with pytest.raises(InvalidInput, match="stature"):
-        load_human("full_body", stature=0.0)
-    with pytest.raises(InvalidInput, match="sex"):
-        load_human("full_body", sex="x")
-    with pytest.raises(UnknownHuman, match="female_p5"):
-        load_human("full_body", preset="female_p7")
-
-
-def test_point_hessian_matches_finite_differences(human: Human) -> None:
-    from tests.conftest import random_postures
-    from tests.utils import finite_difference
-
-    frame = "right_grip" if human.name == "full_body" else "right_fingertip"
-    v = np.array([0.3, -1.2, 0.7])
-    for q in random_postures(human, 3, seed=4):
-        hess = human.kinematics(q).point_hessian_dot(frame, v).copy()
-        fd = finite_difference(lambda x: v @ human.kinematics(x).jacobian(frame)[:3], q)
-        np.testing.assert_allclose(hess, fd, rtol=1e-5, atol=1e-7)
-        np.testing.assert_allclose(hess, hess.T, atol=1e-12)

@@ -1,4 +1,4 @@
-"""Tests of the DH-table builder (posture/dh.py) and the iowa15 table."""
+"""Tests of the DH-table builder (posture/humans/dh.py) and the iowa15 table."""
 
 from __future__ import annotations
 
@@ -11,25 +11,25 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from posture.dh import (
+from posture.exceptions import HumanModelError, TaskFileError
+from posture.humans.dh import (
     DHModel,
     DHTableError,
     build_dh_model,
     dh_transform,
     load_dh_file,
 )
-from posture.exceptions import HumanModelError, TaskFileError
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-IOWA15 = Path(__file__).resolve().parents[1] / "humans" / "iowa15.toml"
+IOWA15 = Path(__file__).resolve().parents[2] / "humans" / "iowa15.toml"
 
 
 # ------------------------------------------------------------------ reference maths
-# Written from the DH definition, independently of posture.dh, so that a wrong
+# Written from the DH definition, independently of posture.humans.dh, so that a wrong
 # convention in the builder cannot pass by agreeing with itself.
 
 

@@ -1,0 +1,1 @@
+"""Tests of posture.humans: models, kinematics, loading, DH tables and scaling."""
