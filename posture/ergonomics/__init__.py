@@ -34,25 +34,19 @@ import numpy as np
 import numpy.typing as npt
 
 from posture.ergonomics.angles import (
-    BODY_FRAMES,
-    DEFAULT_THRESHOLDS,
     ArmAngles,
-    ArmFrames,
     BodyAngles,
-    BodyFrames,
     LegAngles,
-    LegFrames,
-    LegSupport,
     NeckAngles,
-    Thresholds,
     TrunkAngles,
     body_angles,
-    body_frames,
-    leg_support,
 )
+from posture.ergonomics.frames import BODY_FRAMES, ArmFrames, BodyFrames, LegFrames, body_frames
 from posture.ergonomics.owas import OwasScore, owas, score_owas
 from posture.ergonomics.reba import RebaScore, reba, score_reba
 from posture.ergonomics.rula import RulaScore, rula, score_rula
+from posture.ergonomics.support import LegSupport, leg_support
+from posture.ergonomics.thresholds import DEFAULT_THRESHOLDS, Thresholds
 from posture.exceptions import PostureError
 from posture.humans import Human
 

@@ -7,7 +7,7 @@ those angles (a shoulder made of three revolute joints has no "flexion" coordina
 arm is abducted, and other models order their joints differently), so this module measures
 them from the world positions and rotations of the body segments, as a motion-capture
 system does. Each model declares which of its frames are the segments and joint centres
-(:class:`BodyFrames`; :data:`BODY_FRAMES` holds the catalogue's mappings).
+(:class:`~posture.ergonomics.frames.BodyFrames`, :mod:`posture.ergonomics.frames`).
 
 Anatomical frames follow the static-calibration practice of motion capture: at the model's
 reference posture (its neutral, upright standing with the arms hanging) every segment's
@@ -28,210 +28,29 @@ from __future__ import annotations
 import math
 import weakref
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
-from typing import Any, Literal
+from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
+from posture.ergonomics.frames import ArmFrames, BodyFrames, body_frames
 from posture.exceptions import HumanModelError, InvalidInput
 from posture.humans import Human
 
+__all__ = [
+    "ArmAngles",
+    "BodyAngles",
+    "LegAngles",
+    "NeckAngles",
+    "TrunkAngles",
+    "body_angles",
+    "twist_angle",
+]
+
 _Z = np.array([0.0, 0.0, 1.0])
 _DOWN = np.array([0.0, 0.0, -1.0])
-
-
-# Mapping of a model's frames to the body ------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ArmFrames:
-    """The frames of one arm.
-
-    Point frames are used through their origins only; segment frames through their
-    rotations (any orientation: the calibration at the reference posture absorbs it).
-
-    Attributes:
-        shoulder: Point frame at the glenohumeral joint centre.
-        elbow: Point frame at the elbow joint centre.
-        wrist: Point frame at the wrist joint centre.
-        upper_arm: Segment frame that moves with the humerus (including its axial rotation).
-        lower_arm: Segment frame that moves with the forearm, including pronation and
-            supination (the wrist angles are measured in it).
-        hand: Segment frame that moves with the hand.
-        grip: Point frame where the hand works (the palm centre); ``None`` uses the wrist.
-        clavicle: Frame whose origin is the pivot of shoulder elevation (the
-            sternoclavicular joint); ``None`` uses the thorax frame origin.
-    """
-
-    shoulder: str
-    elbow: str
-    wrist: str
-    upper_arm: str
-    lower_arm: str
-    hand: str
-    grip: str | None = None
-    clavicle: str | None = None
-
-
-@dataclass(frozen=True)
-class LegFrames:
-    """The point frames of one leg (their origins are the joint centres).
-
-    Attributes:
-        hip: Hip joint centre.
-        knee: Knee joint centre.
-        ankle: Ankle joint centre.
-    """
-
-    hip: str
-    knee: str
-    ankle: str
-
-
-@dataclass(frozen=True)
-class BodyFrames:
-    """Which frames of a model are the body segments that ergonomic angles are read from.
-
-    A part that is ``None`` is absent from the model; its angles are reported as ``None``
-    and the scores treat it as neutral (and list it in ``assumed_neutral``).
-
-    Attributes:
-        thorax: Segment frame of the upper trunk (the thorax).
-        pelvis: Segment frame of the pelvis; ``"universe"`` when the pelvis is the fixed
-            base of the model.
-        head: Segment frame of the head, or ``None``.
-        right_arm: Frames of the right arm, or ``None``.
-        left_arm: Frames of the left arm, or ``None``.
-        right_leg: Frames of the right leg, or ``None``.
-        left_leg: Frames of the left leg, or ``None``.
-        palms: Which way the palms face at the reference posture: ``"forward"`` (the
-            anatomical position: forearm fully supinated, thumbs out) or ``"medial"``
-            (palms to the thighs, thumbs forward: forearm in mid-range).
-        reference: The reference (calibration) posture in q order, or ``None`` for the
-            model's neutral. It must be upright standing, facing the same way as the
-            pelvis, with the arms hanging.
-    """
-
-    thorax: str
-    pelvis: str = "universe"
-    head: str | None = None
-    right_arm: ArmFrames | None = None
-    left_arm: ArmFrames | None = None
-    right_leg: LegFrames | None = None
-    left_leg: LegFrames | None = None
-    palms: Literal["forward", "medial"] = "medial"
-    reference: tuple[float, ...] | None = None
-
-    def __post_init__(self) -> None:
-        if self.reference is not None:
-            # A tuple of floats, so that the mapping stays hashable (it keys a cache).
-            ref = np.asarray(self.reference, dtype=float).reshape(-1)
-            if not np.all(np.isfinite(ref)):
-                raise InvalidInput("reference: the reference posture must be finite")
-            object.__setattr__(self, "reference", tuple(float(v) for v in ref))
-        if self.palms not in ("forward", "medial"):
-            raise InvalidInput(f"palms: '{self.palms}' is not one of: forward, medial")
-        if self.right_arm is None and self.left_arm is None:
-            raise InvalidInput("right_arm, left_arm: a body mapping needs at least one arm")
-
-    def arm(self, side: str) -> ArmFrames | None:
-        """The frames of the ``"right"`` or ``"left"`` arm (``None`` if absent)."""
-        return self.right_arm if side == "right" else self.left_arm
-
-    def leg(self, side: str) -> LegFrames | None:
-        """The frames of the ``"right"`` or ``"left"`` leg (``None`` if absent)."""
-        return self.right_leg if side == "right" else self.left_leg
-
-    def frame_names(self) -> tuple[str, ...]:
-        """Every frame name the mapping uses."""
-        names = [self.thorax, self.pelvis] + ([self.head] if self.head else [])
-        for part in (self.right_arm, self.left_arm, self.right_leg, self.left_leg):
-            if part is not None:
-                names += [v for v in asdict(part).values() if v is not None]
-        return tuple(names)
-
-
-def _full_body_arm(side: str) -> ArmFrames:
-    return ArmFrames(
-        shoulder=f"{side}_shoulder",
-        elbow=f"{side}_elbow",
-        wrist=f"{side}_wrist",
-        upper_arm=f"{side}_upperarm",
-        lower_arm=f"{side}_lowerarm",
-        hand=f"{side}_hand",
-        grip=f"{side}_grip",
-        clavicle=f"{side}_clavicle",
-    )
-
-
-def _full_body_leg(side: str) -> LegFrames:
-    # The thigh, shank and foot links start at the hip, knee and ankle joints.
-    return LegFrames(hip=f"{side}_upperleg", knee=f"{side}_lowerleg", ankle=f"{side}_foot")
-
-
-#: Body mappings of the catalogue models, keyed by ``Human.name``.
-#:
-#: ``full_body``: the example-robot-data hand mesh is a cupped shell whose concave side faces
-#: +x at q = 0, so q = 0 is the anatomical position with the palms forward; the segments are
-#: calibrated there.
-#: ``iowa15``: torso and right arm only (Mi et al. 2004); the pelvis is the fixed base, the
-#: neck, the legs and the left arm are absent and scored as neutral. Its header assumes the
-#: palm faces the thigh at neutral.
-BODY_FRAMES: dict[str, BodyFrames] = {
-    "full_body": BodyFrames(
-        pelvis="middle_pelvis",
-        thorax="middle_thorax",
-        head="middle_head",
-        right_arm=_full_body_arm("right"),
-        left_arm=_full_body_arm("left"),
-        right_leg=_full_body_leg("right"),
-        left_leg=_full_body_leg("left"),
-        palms="forward",
-        # Calibrated at q = 0, the anatomical position (palms forward), whatever the
-        # model's neutral (which turns the forearms in, palms to the thighs).
-        reference=(0.0,) * 36,
-    ),
-    "iowa15": BodyFrames(
-        pelvis="universe",
-        thorax="torso",
-        right_arm=ArmFrames(
-            shoulder="right_shoulder",
-            elbow="right_elbow",
-            wrist="right_wrist",
-            upper_arm="right_elbow",  # on the q11 link: turns with the humerus
-            lower_arm="right_wrist",  # on the q13 link: turns with forearm rotation
-            hand="right_hand",
-            grip="right_grip",
-        ),
-        palms="medial",
-    ),
-}
-
-
-def body_frames(human: Human) -> BodyFrames:
-    """The body mapping of a catalogue human.
-
-    Args:
-        human: The human; its ``name`` selects the mapping.
-
-    Returns:
-        The mapping from :data:`BODY_FRAMES`.
-
-    Raises:
-        HumanModelError: The model has no mapping (name the models that do, and how to give
-            one).
-    """
-    try:
-        return BODY_FRAMES[human.name]
-    except KeyError:
-        raise HumanModelError(
-            f"human '{human.name}' has no body-frame mapping for ergonomic scores; models "
-            f"with one: {', '.join(sorted(BODY_FRAMES))}. Pass frames=BodyFrames(...) "
-            "naming its thorax, pelvis, head, arm and leg frames "
-            "(posture.ergonomics.angles.BodyFrames)"
-        ) from None
 
 
 # Results ----------------------------------------------------------------------------------------
@@ -684,139 +503,3 @@ def body_angles(
     frames = body_frames(human) if frames is None else frames
     qv = human.posture(q if not isinstance(q, np.ndarray) else q.copy())
     return _calibration(human, frames).evaluate(human, qv)
-
-
-# Cut-offs the methods leave to the observer -----------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Thresholds:
-    """Angle and distance cut-offs that RULA, REBA and OWAS leave to the observer.
-
-    The published methods give the bands of the main angles (RULA's upper arm 20/45/90
-    degrees, ...) but not when a trunk "is twisted" or a shoulder "is raised"; these are
-    this implementation's choices, documented in ``docs/ergonomics.md``. All angles [rad],
-    distances [m].
-
-    Attributes:
-        neutral_band: Half-width of "upright" (trunk), "neutral" (wrist) and of the
-            extension a neck may show and still count as not extended (5 deg, as
-            swish1995/Skeleton_analyzer).
-        twist: A trunk or neck counts as twisted above this axial rotation (10 deg).
-        side_bend: A trunk or neck counts as side-bent above this (10 deg).
-        abduction: An upper arm counts as abducted above this (20 deg).
-        shoulder_raise: A shoulder counts as raised above this elevation (10 deg).
-        humeral_rotation: An upper arm counts as rotated (REBA) above this (45 deg).
-        wrist_deviation: A wrist counts as deviated above this (10 deg).
-        wrist_twist: A forearm is "at or near the end of its range" (RULA) or "twisted"
-            (REBA) beyond this from mid-range (45 deg).
-        out_to_side: A hand works out to the side (RULA lower-arm +1) when the
-            shoulder-to-grip line leaves the sagittal plane by more than this (30 deg).
-        foot_lift: A foot higher than this above the other bears no weight (0.05 m).
-        kneeling: A knee lower than this above the lower ankle is on the ground (0.05 m).
-        owas_bent: OWAS back "bent" beyond this trunk inclination (20 deg).
-        owas_twisted: OWAS back "twisted" beyond this trunk twist or side bend (20 deg).
-        owas_knee_bent: OWAS knee "bent" beyond this knee flexion (30 deg).
-    """
-
-    neutral_band: float = math.radians(5.0)
-    twist: float = math.radians(10.0)
-    side_bend: float = math.radians(10.0)
-    abduction: float = math.radians(20.0)
-    shoulder_raise: float = math.radians(10.0)
-    humeral_rotation: float = math.radians(45.0)
-    wrist_deviation: float = math.radians(10.0)
-    wrist_twist: float = math.radians(45.0)
-    out_to_side: float = math.radians(30.0)
-    foot_lift: float = 0.05
-    kneeling: float = 0.05
-    owas_bent: float = math.radians(20.0)
-    owas_twisted: float = math.radians(20.0)
-    owas_knee_bent: float = math.radians(30.0)
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise InvalidInput(f"thresholds.{f.name}: {value!r} is not a number >= 0")
-
-
-DEFAULT_THRESHOLDS = Thresholds()
-
-#: Ways the body is supported that geometry cannot tell (``None``: from the geometry).
-SUPPORTS = ("standing", "sitting", "walking", "kneeling")
-
-
-def check_support(support: str | None) -> str | None:
-    """Validate a ``support`` argument.
-
-    Args:
-        support: ``None`` (read the legs from the posture), or one of :data:`SUPPORTS`.
-
-    Returns:
-        The value.
-
-    Raises:
-        InvalidInput: Not one of the choices.
-    """
-    if support is not None and support not in SUPPORTS:
-        raise InvalidInput(
-            f"support: '{support}' is not one of: {', '.join(SUPPORTS)} (or None for the "
-            "posture's geometry)"
-        )
-    return support
-
-
-@dataclass(frozen=True)
-class LegSupport:
-    """How the legs carry the body, read from the posture (or given).
-
-    Attributes:
-        kind: ``"standing"``, ``"sitting"``, ``"walking"`` or ``"kneeling"``.
-        bearing: Legs that bear weight (``"right"``, ``"left"``): feet on the ground and,
-            kneeling, knees on the ground.
-        knee_flexion: Largest knee flexion of the bearing legs [rad] (0 without legs).
-        assumed: Whether the legs are absent from the model and assumed standing straight.
-    """
-
-    kind: str
-    bearing: tuple[str, ...]
-    knee_flexion: float
-    assumed: bool
-
-    @property
-    def unilateral(self) -> bool:
-        """Whether the body stands on one leg only."""
-        return self.kind in ("standing", "kneeling") and len(self.bearing) == 1
-
-
-def leg_support(
-    angles: BodyAngles, support: str | None = None, thresholds: Thresholds = DEFAULT_THRESHOLDS
-) -> LegSupport:
-    """Which legs bear the body's weight, and how bent they are.
-
-    A fixed-pelvis model has no ground; the lower ankle stands for it. A foot lifted more
-    than ``thresholds.foot_lift`` above it bears no weight; a knee within
-    ``thresholds.kneeling`` of it is on the ground (kneeling).
-
-    Args:
-        angles: Body angles.
-        support: ``None`` to read the legs from the posture, or one of :data:`SUPPORTS`.
-        thresholds: Cut-offs.
-
-    Returns:
-        The :class:`LegSupport`.
-    """
-    check_support(support)
-    legs = {s: angles.leg(s) for s in ("right", "left")}
-    present = {s: leg for s, leg in legs.items() if leg is not None}
-    if not present:
-        return LegSupport(support or "standing", ("right", "left"), 0.0, assumed=True)
-    kneeling = [s for s, leg in present.items() if leg.knee_height <= thresholds.kneeling]
-    feet = [s for s, leg in present.items() if leg.foot_lift <= thresholds.foot_lift]
-    bearing = tuple(s for s in present if s in kneeling or s in feet)
-    kind = support or ("kneeling" if kneeling else "standing")
-    if kind in ("sitting", "walking"):
-        bearing = tuple(present)
-    knee = max(present[s].knee_flexion for s in bearing)
-    return LegSupport(kind, bearing, knee, assumed=False)

@@ -2,7 +2,7 @@
 
 OWAS codes a posture with four digits (back 1-4, arms 1-3, legs 1-7, load 1-3) and maps
 the 252 codes to four action categories. The codes are categorical; the angle cut-offs
-("bent", "twisted", "knee bent") are :class:`~posture.ergonomics.angles.Thresholds`.
+("bent", "twisted", "knee bent") are :class:`~posture.ergonomics.thresholds.Thresholds`.
 
 The action-category table is the method's standard table; it was cross-checked against two
 independent implementations, as described in ``docs/ergonomics.md``.
@@ -17,15 +17,11 @@ from typing import Any
 
 import numpy.typing as npt
 
-from posture.ergonomics.angles import (
-    DEFAULT_THRESHOLDS,
-    BodyAngles,
-    BodyFrames,
-    Thresholds,
-    body_angles,
-    leg_support,
-)
+from posture.ergonomics.angles import BodyAngles, body_angles
+from posture.ergonomics.frames import BodyFrames
 from posture.ergonomics.rula import check_load, check_score
+from posture.ergonomics.support import leg_support
+from posture.ergonomics.thresholds import DEFAULT_THRESHOLDS, Thresholds
 from posture.humans import Human
 
 # Action category [back 1-4][arms 1-3] -> 21 values: legs 1-7, each with loads 1-3.
@@ -248,7 +244,7 @@ def owas(
     twisted beyond ``thresholds.owas_twisted`` of trunk twist or side bend. Arms: an arm is
     at or above shoulder level when its elbow is at or above its shoulder. Legs: from the
     weight-bearing legs and their knee flexion (see
-    :func:`~posture.ergonomics.angles.leg_support`), or ``support`` (sitting 1, walking 7,
+    :func:`~posture.ergonomics.support.leg_support`), or ``support`` (sitting 1, walking 7,
     kneeling 6).
 
     Args:

@@ -22,16 +22,11 @@ from typing import Any
 
 import numpy.typing as npt
 
-from posture.ergonomics.angles import (
-    DEFAULT_THRESHOLDS,
-    ArmAngles,
-    BodyAngles,
-    BodyFrames,
-    Thresholds,
-    body_angles,
-    leg_support,
-)
+from posture.ergonomics.angles import ArmAngles, BodyAngles, body_angles
+from posture.ergonomics.frames import BodyFrames
 from posture.ergonomics.rula import check_load, check_score, check_side, upper_arm_position
+from posture.ergonomics.support import leg_support
+from posture.ergonomics.thresholds import DEFAULT_THRESHOLDS, Thresholds
 from posture.exceptions import InvalidInput
 from posture.humans import Human
 

@@ -10,7 +10,7 @@ The neck, trunk and legs bands and the muscle-use and force/load rules follow th
 paper's "Stage 1" and "Stage 2" text; the arm bands and the table entries were
 cross-checked as described in ``docs/ergonomics.md``. The cut-offs the paper leaves to the
 observer ("twisted", "abducted", "raised") are
-:class:`~posture.ergonomics.angles.Thresholds`.
+:class:`~posture.ergonomics.thresholds.Thresholds`.
 """
 
 from __future__ import annotations
@@ -22,15 +22,10 @@ from typing import Any
 
 import numpy.typing as npt
 
-from posture.ergonomics.angles import (
-    DEFAULT_THRESHOLDS,
-    ArmAngles,
-    BodyAngles,
-    BodyFrames,
-    Thresholds,
-    body_angles,
-    leg_support,
-)
+from posture.ergonomics.angles import ArmAngles, BodyAngles, body_angles
+from posture.ergonomics.frames import BodyFrames
+from posture.ergonomics.support import leg_support
+from posture.ergonomics.thresholds import DEFAULT_THRESHOLDS, Thresholds
 from posture.exceptions import InvalidInput
 from posture.humans import Human
 

@@ -10,17 +10,14 @@ import pinocchio as pin
 import pytest
 
 from posture.ergonomics import (
-    BODY_FRAMES,
     BodyAngles,
-    BodyFrames,
     body_angles,
-    leg_support,
     owas,
     reba,
     rula,
 )
-from posture.ergonomics.angles import ArmFrames, twist_angle
-from posture.exceptions import HumanModelError, InvalidInput
+from posture.ergonomics.angles import twist_angle
+from posture.exceptions import InvalidInput
 from posture.humans import Human
 from tests.conftest import random_postures
 from tests.ergonomics import DEG, pose
@@ -169,25 +166,6 @@ def test_neck_is_relative_to_the_thorax(full_body: Human) -> None:
     assert a.neck.flexion == pytest.approx(-30 * DEG)  # head upright in the world, extended
 
 
-def test_knee_and_foot_lift(full_body: Human) -> None:
-    a = body_angles(full_body, pose(full_body, right_knee_Z=60))
-    assert a.right_leg is not None and a.left_leg is not None
-    assert a.right_leg.knee_flexion == pytest.approx(60 * DEG)
-    assert a.right_leg.foot_lift == pytest.approx(0.44 * (1 - math.cos(60 * DEG)), abs=1e-3)
-    assert a.left_leg.foot_lift == pytest.approx(0.0)
-    support = leg_support(a)
-    assert support.bearing == ("left",) and support.unilateral
-    assert support.knee_flexion == pytest.approx(0.0, abs=1e-9)  # the bearing leg is straight
-
-
-def test_kneeling_is_a_knee_at_ankle_height(full_body: Human) -> None:
-    a = body_angles(full_body, pose(full_body, right_knee_Z=90, left_knee_Z=90))
-    assert a.right_leg is not None
-    assert a.right_leg.knee_height == pytest.approx(0.0, abs=1e-6)
-    support = leg_support(a)
-    assert support.kind == "kneeling" and set(support.bearing) == {"right", "left"}
-
-
 def test_twist_angle_recovers_the_twist_of_swing_times_twist() -> None:
     rng = np.random.default_rng(3)
     for _ in range(50):
@@ -276,28 +254,6 @@ def test_iowa15_partial_mapping(iowa15: Human) -> None:
     with pytest.raises(InvalidInput, match="no left arm"):
         rula(iowa15, q, side="left")
     assert rula(iowa15, q).side == "right"
-
-
-def test_model_without_mapping_is_a_clear_error(full_body: Human) -> None:
-    other = Human("my_model", full_body.model)
-    with pytest.raises(HumanModelError, match="no body-frame mapping") as err:
-        body_angles(other, other.neutral)
-    assert "full_body" in str(err.value) and "iowa15" in str(err.value)
-    # Giving the mapping makes any model work.
-    a = body_angles(other, pose(full_body, right_shoulder_Z=30), BODY_FRAMES["full_body"])
-    assert a.right_arm is not None
-    assert a.right_arm.upper_arm_flexion == pytest.approx(30 * DEG)
-
-
-def test_mapping_with_missing_frames_is_an_error(full_body: Human) -> None:
-    arm = ArmFrames("right_shoulder", "right_elbow", "nowhere", "a", "b", "c")
-    frames = BodyFrames(thorax="middle_thorax", right_arm=arm)
-    with pytest.raises(HumanModelError, match="nowhere"):
-        body_angles(full_body, "neutral", frames)
-    with pytest.raises(InvalidInput, match="palms"):
-        BodyFrames(thorax="middle_thorax", right_arm=arm, palms="up")  # type: ignore[arg-type]
-    with pytest.raises(InvalidInput, match="at least one arm"):
-        BodyFrames(thorax="middle_thorax")
 
 
 def test_to_dict_is_json(full_body: Human) -> None:
