@@ -38,7 +38,8 @@ import numpy as np
 import pinocchio as pin
 
 import posture
-from posture.study.runner import plan_chunks, run_study
+from posture.study.chunks import plan_chunks
+from posture.study.runner import run_study
 from posture.study.spec import Study
 from posture.study.store import ResultStore
 

@@ -9,9 +9,11 @@ optionally a population and solver methods::
     run = run_study(study, "envelope.sqlite")          # all cores; resume=True continues
     report = write_report("envelope.sqlite", "envelope-report")
 
-Modules: :mod:`~posture.study.spec` (the study file), :mod:`~posture.study.grid` (targets
-and sweep order), :mod:`~posture.study.store` (the SQLite results store),
-:mod:`~posture.study.runner` (local pool, Dask, warm starts, resume) and
+Modules: :mod:`~posture.study.schema` and :mod:`~posture.study.spec` (the study file and
+the resolved study), :mod:`~posture.study.grid` (targets and sweep order),
+:mod:`~posture.study.store` (the SQLite results store), :mod:`~posture.study.runner` (runs
+and the local pool) with :mod:`~posture.study.chunks`, :mod:`~posture.study.worker`,
+:mod:`~posture.study.progress` and :mod:`~posture.study.cluster` (Dask), and
 :mod:`~posture.study.report` (plots, summaries, exports). ``posture study`` and ``posture
 report`` are in :mod:`~posture.study.commands`.
 
@@ -22,8 +24,9 @@ Scripts that run a study with worker processes need the usual ``if __name__ ==
 from __future__ import annotations
 
 from posture.study.grid import GRID_KINDS, Grid, make_grid
+from posture.study.progress import StudyProgress
 from posture.study.report import Report, Results, load_results, write_report
-from posture.study.runner import StudyError, StudyProgress, StudyRun, run_study
+from posture.study.runner import StudyError, StudyRun, run_study
 from posture.study.spec import HumanChoice, Study, load_study
 from posture.study.store import ResultStore, StoreError, StudyRecord
 

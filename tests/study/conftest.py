@@ -29,6 +29,9 @@ chunk = 4
 """
 
 # Columns that differ between two runs of the same study (wall time).
+#: RESUME_STUDY on a smaller box (8 targets).
+SMALL = RESUME_STUDY.replace("stop = [0.6, -0.2, 0.3]", "stop = [0.3, -0.4, 0.2]")
+
 VOLATILE = ("time_s",)
 
 

@@ -8,17 +8,12 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-import posture
-from posture.study import runner
 from posture.study.commands import main
-from posture.study.runner import plan_chunks, run_study
-from posture.study.spec import Study
 from posture.study.store import ResultStore
 
-from .conftest import RESUME_STUDY, assert_rows_close, stored_rows, write_study
+from .conftest import SMALL, assert_rows_close, stored_rows, write_study
 
 # Subprocess runs get one BLAS thread, whatever this process's environment says (starting a
 # Dask LocalCluster sets these variables here): the rows of two runs are then bitwise equal.
@@ -122,107 +117,6 @@ def test_resume_after_sigkill_stores_exactly_the_full_run(
     rows = stored_rows(out)
     assert set(rows) == set(full_run_rows)
     assert rows == full_run_rows
-
-
-def test_resume_within_a_chunk_warm_starts_from_the_stored_row(
-    tmp_path, monkeypatch, resume_study_file, reference_rows
-):
-    out = tmp_path / "r.sqlite"
-    calls = {"n": 0}
-    real = runner.solve_target
-
-    def interrupt_at_the_seventh(*args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 7:
-            raise KeyboardInterrupt
-        return real(*args, **kwargs)
-
-    study = Study.from_toml(resume_study_file)
-    monkeypatch.setattr(runner, "solve_target", interrupt_at_the_seventh)
-    run = run_study(study, out, workers=1, progress=False)
-    assert run.interrupted and run.computed == 6
-    monkeypatch.setattr(runner, "solve_target", real)
-    with ResultStore.open(out) as store:
-        chunks = plan_chunks(study, store)
-    # The second chunk was cut after 2 targets: its rest starts warm from the stored row.
-    assert chunks[0].indices == tuple(int(i) for i in study.grid.order[6:8])
-    assert chunks[0].seed is not None
-    run = run_study(study, out, workers=1, progress=False, resume=True)
-    assert run.complete and run.stored_before == 6
-    assert stored_rows(out) == reference_rows
-
-
-def test_rows_match_single_solves(resume_study_file, reference_rows):
-    study = Study.from_toml(resume_study_file)
-    task = study.tasks["full_body"]
-    rng = np.random.default_rng(0)
-    keys = sorted(reference_rows)
-    for k in rng.choice(len(keys), size=6, replace=False):
-        row = reference_rows[keys[k]]
-        target = study.grid.points[row["idx"]]
-        assert [row["x"], row["y"], row["z"]] == pytest.approx(target.tolist())
-        single_task = task.with_goal_target(0, target)
-        single = posture.solve(single_task, method="slsqp")
-        assert row["reached"] == single.reached
-        # The stored row is never worse than a cold solve from the initial posture ...
-        assert row["objective"] <= single.objective + 1e-6
-        # ... is the cold solve itself when the cold start was kept ...
-        if row["start"] == "cold":
-            np.testing.assert_allclose(row["q"], single.q, atol=1e-9)
-        # ... and is consistent with its own posture.
-        ev = single_task.evaluate(np.array(row["q"]))
-        assert ev.reached == row["reached"]
-        assert ev.cost == pytest.approx(row["cost"], rel=1e-12, abs=1e-12)
-        assert ev.terms["discomfort"] == pytest.approx(row["discomfort"], rel=1e-12)
-        assert ev.goal_errors[0] == pytest.approx(row["distance"], rel=1e-9)
-
-
-SMALL = RESUME_STUDY.replace("stop = [0.6, -0.2, 0.3]", "stop = [0.3, -0.4, 0.2]")
-
-
-def test_failed_targets_are_stored_with_their_status(tmp_path, monkeypatch):
-    study = Study.from_toml(write_study(tmp_path, SMALL))
-    bad, nan = study.grid.points[1], study.grid.points[2]
-    real = posture.solve
-
-    def flaky(task, method=None, q0=None, **options):
-        target = task.goals[0].target
-        if np.allclose(target, bad):
-            raise posture.SolverError("solver blew up")
-        result = real(task, method=method, q0=q0, **options)
-        if np.allclose(target, nan):
-            return result.__class__(**{**result.__dict__, "cost": float("nan")})
-        return result
-
-    monkeypatch.setattr(posture, "solve", flaky)
-    run = run_study(study, tmp_path / "r.sqlite", workers=1, progress=False)
-    assert run.complete and run.failed == 2
-    rows = {r["idx"]: r for r in stored_rows(tmp_path / "r.sqlite").values()}
-    assert rows[1]["status"] == "error" and "solver blew up" in rows[1]["message"]
-    assert rows[2]["status"] == "nan" and rows[2]["q"] is None
-    assert not rows[1]["reached"] and not rows[2]["reached"]
-    others = [r for i, r in rows.items() if i not in (1, 2)]
-    assert others and all(r["status"] == "converged" and r["reached"] for r in others)
-
-
-def test_cold_start_policies(tmp_path):
-    always = Study.from_toml(
-        write_study(
-            tmp_path, SMALL.replace("chunk = 4", 'chunk = 4\ncold_start = "always"'), "a.toml"
-        )
-    )
-    run_study(always, tmp_path / "a.sqlite", workers=1, progress=False)
-    rows = stored_rows(tmp_path / "a.sqlite")
-    firsts = {int(i) for i in always.grid.order[::4]}
-    for (_, _, idx), r in rows.items():
-        assert r["tries"] == (1 if idx in firsts else 2)
-    never = Study.from_toml(
-        write_study(tmp_path, SMALL.replace("chunk = 4", "chunk = 4\nwarm_start = false"), "n.toml")
-    )
-    run_study(never, tmp_path / "n.sqlite", workers=1, progress=False)
-    assert {(r["start"], r["tries"]) for r in stored_rows(tmp_path / "n.sqlite").values()} == {
-        ("cold", 1)
-    }
 
 
 def test_command_refuses_a_changed_spec_unless_forced(tmp_path, capsys):

@@ -1,0 +1,140 @@
+"""Running a study on a Dask distributed cluster.
+
+Chunks run on the cluster's workers (``solve_chunk``) and their rows stream back to this
+process, the only writer of the store. Workers lost by the scheduler are retried by Dask;
+a chunk that raises is retried ``solver.retries`` times (:func:`~posture.study.progress.requeue`).
+"""
+
+from __future__ import annotations
+
+import uuid
+from collections import deque
+from collections.abc import Sequence
+from typing import Any
+
+from posture.exceptions import InvalidInput
+from posture.study.chunks import Chunk
+from posture.study.progress import Sink, requeue
+from posture.study.spec import Study
+from posture.study.worker import solve_chunk
+
+__all__ = ["run_dask"]
+
+
+def run_dask(
+    study: Study,
+    chunks: Sequence[Chunk],
+    scheduler: str | None,
+    client: Any,
+    sink: Sink,
+) -> tuple[bool, int]:
+    """Solve the chunks on a Dask cluster, storing the rows through ``sink``.
+
+    Args:
+        study: The study.
+        chunks: The chunks to solve (:func:`~posture.study.chunks.plan_chunks`).
+        scheduler: Address of a Dask scheduler (``tcp://host:8786``), or ``None``.
+        client: A connected ``distributed.Client`` (used instead of ``scheduler``).
+        sink: The writer of the store.
+
+    Returns:
+        ``(interrupted, threads)``: whether Ctrl-C stopped the run, and the cluster's
+        worker threads.
+
+    Raises:
+        InvalidInput: Dask distributed is missing, or the scheduler is unreachable.
+    """
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise InvalidInput(
+            "--scheduler: Dask distributed is not installed; install posture[dist]"
+        ) from None
+    own = client is None
+    if own:
+        _probe(str(scheduler))
+        try:
+            client = Client(scheduler, timeout="20s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InvalidInput(
+                f"--scheduler: cannot connect to the Dask scheduler at '{scheduler}' ({exc})"
+            ) from None
+    try:
+        threads = max(1, sum(client.nthreads().values()))
+        payload = study.payload()
+        token = uuid.uuid4().hex[:8]
+        retries = study.solver.retries
+        pending: deque[Chunk] = deque(chunks)
+        futures: dict[Any, Chunk] = {}
+        queue = as_completed(loop=client.loop)
+        window = max(8, 3 * threads)
+
+        def submit() -> None:
+            while pending and len(futures) < window:
+                chunk = pending.popleft()
+                key = (
+                    f"posture-study-{study.hash[:10]}-{token}-{chunk.human}-{chunk.method}-"
+                    f"{chunk.number}-{chunk.indices[0]}-{chunk.attempt}"
+                )
+                fut = client.submit(solve_chunk, payload, chunk, key=key, pure=False)
+                futures[fut] = chunk
+                queue.add(fut)
+
+        try:
+            submit()
+            for fut in queue:
+                chunk = futures.pop(fut)
+                if fut.status == "finished":
+                    sink.write(fut.result())
+                else:
+                    # A lost worker is retried by the scheduler itself; what reaches here
+                    # is an exception in the task or a worker killed too often.
+                    try:
+                        reason = repr(fut.exception())
+                    except Exception as exc:  # noqa: BLE001 - cancelled futures
+                        reason = repr(exc)
+                    requeue(chunk, reason, retries, pending, sink)
+                fut.release()
+                submit()
+            return False, threads
+        except KeyboardInterrupt:
+            sink.note(
+                f"interrupted: storing the {len(futures)} chunk(s) being computed "
+                "(Ctrl-C again to stop now)"
+            )
+            try:
+                for fut in list(futures):
+                    try:
+                        sink.write(fut.result(timeout=600))
+                    except Exception:  # noqa: BLE001 - not stored, resume recomputes it
+                        continue
+            except KeyboardInterrupt:
+                pass
+            client.cancel(list(futures))
+            sink.note(f"interrupted: {sink.stored_before + sink.computed} rows stored")
+            return True, threads
+    finally:
+        if own:
+            client.close()
+
+
+def _probe(address: str) -> None:
+    """Fail fast when nothing listens at a tcp:// scheduler address (Dask would retry)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme not in ("tcp", "tls"):
+        return  # inproc://, ucx://, ...: let Dask judge
+    try:
+        port = parts.port
+    except ValueError:
+        port = None
+    if not parts.hostname or port is None:
+        raise InvalidInput(f"--scheduler: '{address}' is not an address like tcp://HOST:8786")
+    try:
+        socket.create_connection((parts.hostname, port), timeout=10.0).close()
+    except OSError as exc:
+        raise InvalidInput(
+            f"--scheduler: cannot connect to the Dask scheduler at '{address}' ({exc})"
+        ) from None

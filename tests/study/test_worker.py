@@ -1,0 +1,82 @@
+"""Solving targets in a worker: rows against single solves, failure statuses, cold starts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import posture
+from posture.study.runner import run_study
+from posture.study.spec import Study
+
+from .conftest import SMALL, stored_rows, write_study
+
+
+def test_rows_match_single_solves(resume_study_file, reference_rows):
+    study = Study.from_toml(resume_study_file)
+    task = study.tasks["full_body"]
+    rng = np.random.default_rng(0)
+    keys = sorted(reference_rows)
+    for k in rng.choice(len(keys), size=6, replace=False):
+        row = reference_rows[keys[k]]
+        target = study.grid.points[row["idx"]]
+        assert [row["x"], row["y"], row["z"]] == pytest.approx(target.tolist())
+        single_task = task.with_goal_target(0, target)
+        single = posture.solve(single_task, method="slsqp")
+        assert row["reached"] == single.reached
+        # The stored row is never worse than a cold solve from the initial posture ...
+        assert row["objective"] <= single.objective + 1e-6
+        # ... is the cold solve itself when the cold start was kept ...
+        if row["start"] == "cold":
+            np.testing.assert_allclose(row["q"], single.q, atol=1e-9)
+        # ... and is consistent with its own posture.
+        ev = single_task.evaluate(np.array(row["q"]))
+        assert ev.reached == row["reached"]
+        assert ev.cost == pytest.approx(row["cost"], rel=1e-12, abs=1e-12)
+        assert ev.terms["discomfort"] == pytest.approx(row["discomfort"], rel=1e-12)
+        assert ev.goal_errors[0] == pytest.approx(row["distance"], rel=1e-9)
+
+
+def test_failed_targets_are_stored_with_their_status(tmp_path, monkeypatch):
+    study = Study.from_toml(write_study(tmp_path, SMALL))
+    bad, nan = study.grid.points[1], study.grid.points[2]
+    real = posture.solve
+
+    def flaky(task, method=None, q0=None, **options):
+        target = task.goals[0].target
+        if np.allclose(target, bad):
+            raise posture.SolverError("solver blew up")
+        result = real(task, method=method, q0=q0, **options)
+        if np.allclose(target, nan):
+            return result.__class__(**{**result.__dict__, "cost": float("nan")})
+        return result
+
+    monkeypatch.setattr(posture, "solve", flaky)
+    run = run_study(study, tmp_path / "r.sqlite", workers=1, progress=False)
+    assert run.complete and run.failed == 2
+    rows = {r["idx"]: r for r in stored_rows(tmp_path / "r.sqlite").values()}
+    assert rows[1]["status"] == "error" and "solver blew up" in rows[1]["message"]
+    assert rows[2]["status"] == "nan" and rows[2]["q"] is None
+    assert not rows[1]["reached"] and not rows[2]["reached"]
+    others = [r for i, r in rows.items() if i not in (1, 2)]
+    assert others and all(r["status"] == "converged" and r["reached"] for r in others)
+
+
+def test_cold_start_policies(tmp_path):
+    always = Study.from_toml(
+        write_study(
+            tmp_path, SMALL.replace("chunk = 4", 'chunk = 4\ncold_start = "always"'), "a.toml"
+        )
+    )
+    run_study(always, tmp_path / "a.sqlite", workers=1, progress=False)
+    rows = stored_rows(tmp_path / "a.sqlite")
+    firsts = {int(i) for i in always.grid.order[::4]}
+    for (_, _, idx), r in rows.items():
+        assert r["tries"] == (1 if idx in firsts else 2)
+    never = Study.from_toml(
+        write_study(tmp_path, SMALL.replace("chunk = 4", "chunk = 4\nwarm_start = false"), "n.toml")
+    )
+    run_study(never, tmp_path / "n.sqlite", workers=1, progress=False)
+    assert {(r["start"], r["tries"]) for r in stored_rows(tmp_path / "n.sqlite").values()} == {
+        ("cold", 1)
+    }
