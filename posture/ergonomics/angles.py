@@ -220,7 +220,7 @@ class BodyAngles:
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    # np.cross costs ~20 us on 3-vectors (axis handling); scores run once per study target.
+    # Written out: np.cross's axis handling dominates on 3-vectors (docs/design/humans.md).
     return np.array(
         [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
     )

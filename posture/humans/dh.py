@@ -13,45 +13,7 @@ joint frame at F_{i-1} = Rz(theta_{i-1}) Tz(d_{i-1}) Tx(a_{i-1}) Rx(alpha_{i-1})
 F_0 = the base pose. Every joint gets a BODY frame ``<joint>_link`` at F_i (DH frame i),
 the inertia of link i at F_i * com, and the table's ``[[frames]]`` become OP_FRAMEs.
 
-Schema (TOML; every table and key is checked, errors name the field as ``joints.3.alpha``):
-
-.. code-block:: toml
-
-    name = "iowa15"
-    description = "..."
-    convention = "standard"
-    [reference]              # the body the lengths and masses describe
-    stature = 1.75           # [m]
-    mass = 75.0              # [kg]
-    sex = "male"             # male | female
-    [base]                   # pose of DH frame 0 in the world frame
-    xyz = [0.0, 0.0, 0.0]    # [m]
-    rpy = [0.0, 0.0, 0.0]    # [rad], roll-pitch-yaw as in URDF
-    [[joints]]
-    name = "q1"
-    type = "revolute"        # revolute | prismatic
-    theta = 0.0              # [rad]
-    d = 0.0                  # [m]
-    a = 0.0                  # [m]
-    alpha = 0.0              # [rad]
-    lower = -0.5             # [rad] or [m]
-    upper = 0.5
-    neutral = 0.0            # optional, default 0
-    weight = 10.0            # optional: a number or [below, above]; default 1
-    mass = 0.0               # optional [kg] of link i
-    com = [0.0, 0.0, 0.0]    # optional [m] in DH frame i
-    inertia = [0.0, 0.0, 0.0]  # optional principal moments about the COM [kg m^2]
-    segment = "trunk"        # optional de Leva segment of link i (DELEVA_SEGMENTS)
-    effort = 100.0           # optional [N m] or [N]
-    description = "..."      # optional free text
-    [[frames]]
-    name = "right_fingertip"
-    joint = "q15"            # attached to DH frame i of this joint
-    xyz = [0.0, 0.0, 0.0]    # [m] in that DH frame
-    rpy = [0.0, 0.0, 0.0]    # [rad]
-
-Any other top-level key (for example a ``[paper_frame]`` table) is kept in
-:attr:`DHModel.extras`.
+The TOML schema is in :class:`DHSpec`; errors name the field (``joints.3.alpha``).
 """
 
 from __future__ import annotations
@@ -213,6 +175,46 @@ class DHFrameSpec:
 @dataclass(frozen=True)
 class DHSpec:
     """A validated DH table.
+
+    Schema (TOML; every table and key is checked, errors name the field as ``joints.3.alpha``):
+
+    .. code-block:: toml
+
+        name = "iowa15"
+        description = "..."
+        convention = "standard"
+        [reference]              # the body the lengths and masses describe
+        stature = 1.75           # [m]
+        mass = 75.0              # [kg]
+        sex = "male"             # male | female
+        [base]                   # pose of DH frame 0 in the world frame
+        xyz = [0.0, 0.0, 0.0]    # [m]
+        rpy = [0.0, 0.0, 0.0]    # [rad], roll-pitch-yaw as in URDF
+        [[joints]]
+        name = "q1"
+        type = "revolute"        # revolute | prismatic
+        theta = 0.0              # [rad]
+        d = 0.0                  # [m]
+        a = 0.0                  # [m]
+        alpha = 0.0              # [rad]
+        lower = -0.5             # [rad] or [m]
+        upper = 0.5
+        neutral = 0.0            # optional, default 0
+        weight = 10.0            # optional: a number or [below, above]; default 1
+        mass = 0.0               # optional [kg] of link i
+        com = [0.0, 0.0, 0.0]    # optional [m] in DH frame i
+        inertia = [0.0, 0.0, 0.0]  # optional principal moments about the COM [kg m^2]
+        segment = "trunk"        # optional de Leva segment of link i (DELEVA_SEGMENTS)
+        effort = 100.0           # optional [N m] or [N]
+        description = "..."      # optional free text
+        [[frames]]
+        name = "right_fingertip"
+        joint = "q15"            # attached to DH frame i of this joint
+        xyz = [0.0, 0.0, 0.0]    # [m] in that DH frame
+        rpy = [0.0, 0.0, 0.0]    # [rad]
+
+    Any other top-level key (for example a ``[paper_frame]`` table) is kept in
+    :attr:`DHModel.extras`.
 
     Attributes:
         name: Model name.
@@ -506,7 +508,7 @@ def parse_dh_spec(spec: Mapping[str, Any], source: str | None = None) -> DHSpec:
     """Validate a DH-table mapping (for example parsed TOML).
 
     Args:
-        spec: The table, see the module docstring for the schema.
+        spec: The table, see :class:`DHSpec` for the schema.
         source: File the mapping came from, used in error messages.
 
     Returns:
@@ -596,7 +598,7 @@ def build_dh_model(spec: Mapping[str, Any], source: str | None = None) -> DHMode
     """Build a Pinocchio model from a DH-table mapping.
 
     Args:
-        spec: The table (for example parsed TOML), see the module docstring.
+        spec: The table (for example parsed TOML), see :class:`DHSpec`.
         source: File the mapping came from, used in error messages.
 
     Returns:

@@ -186,12 +186,10 @@ def length_factors(
     ((L_s/H)[reference.sex] * reference.stature)`` (de Leva 1996, Table 4 ratios).
 
     De Leva's segments do not tile the stature, and not in the same way for both
-    sexes: his female thigh is 0.2124 of stature against 0.2425 for men, his female
-    lower trunk 0.1046 against 0.0837, because the landmarks sit differently. Applied
-    to a model whose links do not end at his landmarks, the raw factors make a woman
-    scaled from a male model about 5 % shorter than her stature (example-robot-data
-    human: -5.1 %). ``stature_chain`` fixes that: it lists how much of the reference's
-    standing height [m] each segment contributes (pelvis drop to the hips, abdomen,
+    sexes (his landmarks sit differently), so across sexes the raw factors leave a
+    model whose links do not end at his landmarks short of the target's stature
+    (``docs/design/humans.md``). ``stature_chain`` fixes that: it lists how much of the
+    reference's standing height [m] each segment contributes (pelvis drop to the hips, abdomen,
     thorax, head to the vertex, thigh, shank, ankle height). The factors of those
     segments are then multiplied by one constant ``c`` so that the chain scales
     exactly with stature,
@@ -339,12 +337,8 @@ def scale_model(
 
     Rotational inertia about the COM: multiplied by ``(m_new / m_old) * k_s^2``, the
     tensor of the same shape enlarged ``k_s`` times in every direction with its mass
-    multiplied by ``m_new / m_old`` (I ~ m r^2). De Leva's radii of gyration are not
-    used: they hold for his segments about his anatomical axes, while a model's links
-    neither end at his landmarks nor share one axis convention (and his sagittal and
-    transverse columns are ambiguous), so mapping them would replace the model's full
-    tensors (products of inertia included) by guesses. Scaling keeps every tensor
-    physically valid.
+    multiplied by ``m_new / m_old`` (I ~ m r^2), so every tensor stays physically valid.
+    De Leva's radii of gyration are not used (why: ``docs/design/humans.md``).
 
     Not changed: joint limits other than prismatic travel, velocity and effort
     limits (strength is not scaled with size here), armature, friction, damping,
