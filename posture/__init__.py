@@ -6,6 +6,7 @@ from a TOML file), and :func:`solve` it.
 
 __version__ = "0.1.0"
 
+from posture import costs, goals, terms
 from posture.exceptions import (
     FrameNotFound,
     HumanModelError,
@@ -14,6 +15,7 @@ from posture.exceptions import (
     PostureError,
     SolverError,
     TaskFileError,
+    TermDefinitionError,
     UnknownHuman,
 )
 from posture.goals import (
@@ -50,8 +52,21 @@ __all__ = [
     "SolverError",
     "Task",
     "TaskFileError",
+    "TermDefinitionError",
     "UnknownHuman",
     "__version__",
+    "costs",
+    "goals",
     "load_human",
+    "obstacles",
     "solve",
+    "terms",
 ]
+
+
+def __getattr__(name: str):  # noqa: ANN202 - PEP 562: heavy subpackages load on first use
+    if name == "obstacles":
+        import posture.obstacles
+
+        return posture.obstacles
+    raise AttributeError(f"module 'posture' has no attribute {name!r}")

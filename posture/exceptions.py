@@ -117,3 +117,7 @@ class SolverError(PostureError):
 
 class SolverNotAvailable(SolverError):
     """The requested solver needs an optional dependency that is not installed."""
+
+
+class TermDefinitionError(PostureError, TypeError):
+    """A goal or cost-term class is defined wrongly (a missing method, a taken kind)."""

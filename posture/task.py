@@ -23,11 +23,11 @@ import numpy as np
 import numpy.typing as npt
 import pydantic
 
-from posture.costs import COST_KINDS
 from posture.costs.cost import CostTerm
 from posture.exceptions import InvalidInput, PostureError, TaskFileError
-from posture.goals import GOAL_KINDS, Goal
+from posture.goals import Goal
 from posture.humans import Human, Kinematics, data_dir, load_human
+from posture.terms.registry import cost_class, goal_class
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -455,10 +455,10 @@ class HumanSpec(_Strict):
 
 
 class GoalEntry(pydantic.BaseModel):
-    """One ``[[goals]]`` entry; kind-specific fields are checked by the goal class."""
+    """One ``[[goals]]`` entry; its kind is looked up in the registry."""
 
     model_config = pydantic.ConfigDict(extra="allow")
-    kind: Literal["position", "orientation", "pose", "direction", "line", "plane", "region"]
+    kind: str
     frame: str
     weight: float = pydantic.Field(default=1.0, ge=0.0, allow_inf_nan=False)
     hard: bool = False
@@ -468,17 +468,10 @@ class GoalEntry(pydantic.BaseModel):
 
 
 class CostEntry(pydantic.BaseModel):
-    """One ``[[costs]]`` entry; options are checked by the cost class."""
+    """One ``[[costs]]`` entry; its kind is looked up in the registry."""
 
     model_config = pydantic.ConfigDict(extra="allow")
-    kind: Literal[
-        "discomfort",
-        "effort",
-        "potential_energy",
-        "torque",
-        "dexterity",
-        "joint_limit_barrier",
-    ]
+    kind: str
     weight: float = pydantic.Field(default=1.0, ge=0.0, allow_inf_nan=False)
 
 
@@ -649,8 +642,16 @@ def _relative(name: str, source: str | None) -> str:
     return name
 
 
+def _kind(lookup: Any, kind: str, where: str, source: str | None) -> type:
+    try:
+        return lookup(kind, "kind")
+    except InvalidInput as exc:
+        message = str(exc).removeprefix("kind: ")
+        raise TaskFileError(message, field=f"{where}.kind", source=source) from None
+
+
 def _build_goal(entry: GoalEntry, where: str, source: str | None) -> Goal:
-    cls = GOAL_KINDS[entry.kind]
+    cls = _kind(goal_class, entry.kind, where, source)
     kwargs = entry.model_dump(exclude_none=True, exclude={"kind"})
     valid = {f.name for f in dataclasses.fields(cls) if f.init}
     for key in kwargs:
@@ -685,7 +686,7 @@ def _build_goal(entry: GoalEntry, where: str, source: str | None) -> Goal:
 
 
 def _build_cost(entry: CostEntry, where: str, source: str | None) -> CostTerm:
-    cls = COST_KINDS[entry.kind]
+    cls = _kind(cost_class, entry.kind, where, source)
     kwargs = entry.model_dump(exclude={"kind"})
     valid = {f.name for f in dataclasses.fields(cls) if f.init}
     for key in kwargs:

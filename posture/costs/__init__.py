@@ -2,7 +2,7 @@
 
 Every term derives from :class:`CostTerm`: it is bound to a human and the task's initial
 posture with :meth:`CostTerm.bind`, and returns an unweighted value and its analytic
-gradient over q. ``COST_KINDS`` maps the ``kind`` used in task files to the class.
+gradient over q. Each class registers its ``kind`` (:mod:`posture.terms`).
 """
 
 from posture.costs.cost import CostTerm
@@ -12,19 +12,10 @@ from posture.costs.effort import EffortCost
 from posture.costs.joint_limit_barrier import JointLimitBarrier
 from posture.costs.potential_energy import PotentialEnergyCost
 from posture.costs.torque import Load, TorqueCost
+from posture.terms.registry import COSTS
 
-#: Cost-term classes by the ``kind`` used in task files.
-COST_KINDS: dict[str, type[CostTerm]] = {
-    cls.kind: cls
-    for cls in (
-        DiscomfortCost,
-        EffortCost,
-        PotentialEnergyCost,
-        TorqueCost,
-        DexterityCost,
-        JointLimitBarrier,
-    )
-}
+#: Cost-term classes by ``kind`` (a live view of the registry).
+COST_KINDS = COSTS
 
 __all__ = [
     "COST_KINDS",

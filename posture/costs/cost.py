@@ -7,17 +7,23 @@ Mi et al. 2004), with an analytic gradient. Terms are weighted and summed by the
 from __future__ import annotations
 
 import abc
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from posture.humans import Human, Kinematics
+from posture.terms.base import Term
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
-class CostTerm(abc.ABC):
+class CostTerm(Term):
     """A weighted scalar cost of a posture.
+
+    A concrete term sets ``kind`` and defines :meth:`value` and :meth:`gradient` (the NumPy
+    reference); for ``method = "ipopt"`` also :meth:`symbolic_value`; :meth:`curvature`
+    lets the projection method use its Newton metric. See :class:`posture.terms.Term`.
 
     Subclasses are frozen dataclasses; everything that depends on the human (joint
     indices, reference postures) is resolved by :meth:`bind`, which returns a bound copy
@@ -27,7 +33,8 @@ class CostTerm(abc.ABC):
         weight: Multiplier of the term in the task's objective, >= 0.
     """
 
-    kind: ClassVar[str] = ""
+    family: ClassVar[str] = "cost"
+    required: ClassVar[tuple[str, ...]] = ("value", "gradient")
     weight: float = 1.0
 
     def bind(self, human: Human, initial: np.ndarray) -> CostTerm:
@@ -63,3 +70,19 @@ class CostTerm(abc.ABC):
         the quasi-Newton updates.
         """
         return None
+
+    def symbolic_value(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """The unweighted value in CasADi, (1, 1) SX, the same formula as :meth:`value`.
+
+        Args:
+            kin: Symbolic kinematics of the human
+                (:class:`posture.solvers.ipopt.kinematics.SymbolicKinematics`).
+            p: The bound term's parameters as symbols: ``weight`` and
+                :meth:`symbolic_parameters`.
+        """
+        raise NotImplementedError  # pragma: no cover - has_symbolic_form() guards it
+
+    @classmethod
+    def has_symbolic_form(cls) -> bool:
+        """Whether the class defines :meth:`symbolic_value`."""
+        return cls.symbolic_value is not CostTerm.symbolic_value

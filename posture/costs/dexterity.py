@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -17,6 +18,7 @@ from posture.costs.discomfort import (
 )
 from posture.exceptions import FrameNotFound, InvalidInput
 from posture.humans import Human, Kinematics
+from posture.terms.symbolic import require_casadi
 
 FORMS = ("negative", "inverse")
 
@@ -187,3 +189,25 @@ class DexterityCost(CostTerm):
         if self.form == "negative":
             return -dm
         return -dm / (self.manipulability(kin) + self.epsilon) ** 2
+
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """The regulariser of the inverse form."""
+        return {"epsilon": np.array(self.epsilon)}
+
+    def symbolic_structure(self) -> tuple:
+        """The frame, the joints of the Jacobian and the form."""
+        return (int(self._fid), tuple(int(i) for i in self._idx), self.form)
+
+    def symbolic_value(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """Eq. 4 with the position Jacobian: -m or 1 / (m + epsilon), m = sqrt(det(J J^T))."""
+        ca = require_casadi()
+        idx = [int(i) for i in self._idx]
+        jac = kin.jacobian(self._fid)[:3, idx]
+        m = ca.sqrt(ca.fmax(ca.det(jac @ jac.T), 0.0))
+        return -m if self.form == "negative" else 1.0 / (m + p["epsilon"])
+
+    @classmethod
+    def example(cls, human: Any) -> DexterityCost:
+        """Manipulability of the right grip."""
+        frame = "right_grip" if "right_grip" in human.frame_names else human.frame_names[-1]
+        return cls(frame=frame)

@@ -22,6 +22,9 @@ import numpy as np
 from posture.costs.cost import CostTerm
 from posture.exceptions import InvalidInput, JointNotFound, PostureError
 from posture.humans import Human, Kinematics
+from posture.terms import JointQuadratic
+from posture.terms.symbolic import power_sum as symbolic_power_sum
+from posture.terms.symbolic import require_casadi
 from posture.validation import finite_number as option_number
 
 #: A per-joint weight: one number for both directions, or ``[below, above]``.
@@ -342,3 +345,29 @@ class DiscomfortCost(CostTerm):
         p = self.exponent
         mag = np.abs(d) if p >= 2.0 else np.maximum(np.abs(d), 1e-3)
         return p * (p - 1.0) * self._weights_at(d) * mag ** (p - 2.0)
+
+    def compiled_form(self) -> JointQuadratic | None:
+        """With exponent 2: the quadratic sum_i w_i(d_i) d_i^2 of the fused kernels."""
+        if self.exponent != 2.0 or self._neutral is None:
+            return None
+        return JointQuadratic(self._neutral, self._below, self._above)
+
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """Neutral posture and the weights below and above it."""
+        return {"neutral": self._neutral, "below": self._below, "above": self._above}
+
+    def symbolic_structure(self) -> tuple:
+        """The exponent."""
+        return (float(self.exponent),)
+
+    def symbolic_value(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """Eq. 1 with exponent p: sum_i w_i(d_i) |d_i|^p, d = q - q^N, SX."""
+        ca = require_casadi()
+        d = kin.q - p["neutral"]
+        w = ca.if_else(d < 0.0, p["below"], p["above"])
+        return symbolic_power_sum(ca, d, w, self.exponent)
+
+    @classmethod
+    def example(cls, human: Any) -> DiscomfortCost:
+        """The human's own neutral posture and weights."""
+        return cls()

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -19,6 +21,9 @@ from posture.costs.discomfort import (
     weights_option,
 )
 from posture.humans import Human, Kinematics
+from posture.terms import JointQuadratic
+from posture.terms.symbolic import power_sum as symbolic_power_sum
+from posture.terms.symbolic import require_casadi
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -101,3 +106,27 @@ class EffortCost(CostTerm):
         p = self.exponent
         mag = np.abs(d) if p >= 2.0 else np.maximum(np.abs(d), 1e-3)
         return p * (p - 1.0) * self._weights * mag ** (p - 2.0)
+
+    def compiled_form(self) -> JointQuadratic | None:
+        """With exponent 2: the quadratic sum_i w_i d_i^2 of the fused kernels."""
+        if self.exponent != 2.0 or self._reference is None:
+            return None
+        return JointQuadratic(self._reference, self._weights, self._weights)
+
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """Reference posture and weights."""
+        return {"reference": self._reference, "weights": self._weights}
+
+    def symbolic_structure(self) -> tuple:
+        """The exponent."""
+        return (float(self.exponent),)
+
+    def symbolic_value(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """Eq. 2 with exponent p: sum_i w_i |q_i - q_i^0|^p, SX."""
+        ca = require_casadi()
+        return symbolic_power_sum(ca, kin.q - p["reference"], p["weights"], self.exponent)
+
+    @classmethod
+    def example(cls, human: Any) -> EffortCost:
+        """Displacement from the initial posture, exponent 2."""
+        return cls()

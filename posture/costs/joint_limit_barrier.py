@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -17,6 +18,7 @@ from posture.costs.discomfort import (
 )
 from posture.exceptions import InvalidInput
 from posture.humans import Human, Kinematics
+from posture.terms.symbolic import require_casadi
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -173,3 +175,61 @@ class JointLimitBarrier(CostTerm):
     def gradient(self, kin: Kinematics) -> np.ndarray:
         """dU/dq = -(gamma_lower + gamma_upper), (nv,)."""
         return -self.joint_forces(kin)
+
+    def _finite_sides(self) -> tuple[tuple[bool, ...], tuple[bool, ...]]:
+        # A side with an infinite limit contributes nothing, whatever the posture.
+        return (
+            tuple(bool(np.isfinite(v)) for v in self._lower),
+            tuple(bool(np.isfinite(v)) for v in self._upper),
+        )
+
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """Limits (infinite ones as 0, unused), rho_0, eta and rho_min."""
+        return {
+            "lower": np.where(np.isfinite(self._lower), self._lower, 0.0),
+            "upper": np.where(np.isfinite(self._upper), self._upper, 0.0),
+            "rho0": self._rho0,
+            "eta": np.array(self.eta),
+            "rho_min": np.array(self.rho_min),
+        }
+
+    def symbolic_structure(self) -> tuple:
+        """The joints, which of their sides have a limit, and whether rho_min is 0."""
+        return (tuple(int(i) for i in self._idx), self._finite_sides(), self.rho_min == 0.0)
+
+    def symbolic_value(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """Eqs. 27-29 summed over the joints' finite sides, SX."""
+        ca = require_casadi()
+        total = ca.SX(0)
+        lo_ok, hi_ok = self._finite_sides()
+        for a, i in enumerate(int(i) for i in self._idx):
+            q = kin.q[i]
+            if lo_ok[a]:
+                total += _symbolic_side(ca, q - p["lower"][a], p, a, self.rho_min)
+            if hi_ok[a]:
+                total += _symbolic_side(ca, p["upper"][a] - q, p, a, self.rho_min)
+        return total
+
+    @classmethod
+    def example(cls, human: Any) -> JointLimitBarrier:
+        """Barriers on every joint, the default gain and distances."""
+        return cls()
+
+
+def _symbolic_side(ca: Any, rho: Any, p: Mapping[str, Any], a: int, rmin: float) -> Any:
+    """Khatib eqs. 27-29 for one side in CasADi: 0.5 eta (1/rho - 1/rho0)^2 inside rho0."""
+    rho0, eta, p_rmin = p["rho0"][a], p["eta"], p["rho_min"]
+    if rmin == 0.0:
+        safe = ca.fmax(rho, 1e-300)
+        barrier = 0.5 * eta * (1.0 / safe - 1.0 / rho0) ** 2
+        return ca.if_else(rho >= rho0, 0.0, ca.if_else(rho <= 0.0, ca.inf, barrier))
+    safe = ca.fmax(rho, p_rmin)
+    barrier = 0.5 * eta * (1.0 / safe - 1.0 / rho0) ** 2
+    # The second-order continuation at rho_min of the NumPy term.
+    gap0 = 1.0 / p_rmin - 1.0 / rho0
+    u0 = 0.5 * eta * gap0**2
+    u1 = -eta * gap0 / p_rmin**2
+    u2 = eta * (1.0 / p_rmin**4 + 2.0 * gap0 / p_rmin**3)
+    t = rho - p_rmin
+    near = u0 + u1 * t + 0.5 * u2 * t * t
+    return ca.if_else(rho >= rho0, 0.0, ca.if_else(rho < p_rmin, near, barrier))

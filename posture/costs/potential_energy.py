@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -91,3 +93,20 @@ class PotentialEnergyCost(CostTerm):
         """Generalized gravity torque g(q) = dV/dq, (nv,) [N m]."""
         human = require_bound(self, kin)
         return pin.computeGeneralizedGravity(human.model, self._data, kin.q).copy()
+
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """The energy of the reference posture."""
+        return {"energy0": np.array(self._energy0)}
+
+    def symbolic_structure(self) -> tuple:
+        """No facts beyond the class."""
+        return ()
+
+    def symbolic_value(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """Eq. 3 relative to the reference posture: V(q) - V(q_0), SX."""
+        return kin.potential_energy() - p["energy0"]
+
+    @classmethod
+    def example(cls, human: Any) -> PotentialEnergyCost:
+        """Energy from the initial posture."""
+        return cls()

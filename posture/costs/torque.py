@@ -25,6 +25,8 @@ from posture.costs.discomfort import (
 from posture.exceptions import FrameNotFound, InvalidInput
 from posture.goals.goal import as_vector
 from posture.humans import Human, Kinematics
+from posture.terms.symbolic import power_sum as symbolic_power_sum
+from posture.terms.symbolic import require_casadi
 
 _LOAD_KEYS = ("frame", "force", "mass", "moment")
 
@@ -283,3 +285,35 @@ class TorqueCost(CostTerm):
         tau = self.torques(kin)[self._idx] / self._scale
         dcost = power_sum(tau, self._scaled_weights, self.exponent)[1] / self._scale
         return self.torque_derivatives(kin)[self._idx].T @ dcost
+
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """Weights, torque scales, and each load's point in its joint and world wrench."""
+        out = {"weights": self._scaled_weights, "scale": self._scale}
+        for k, (_, placement, wrench) in enumerate(self._resolved):
+            out[f"point{k}"] = np.array(placement.translation, dtype=float)
+            out[f"wrench{k}"] = np.asarray(wrench, dtype=float)
+        return out
+
+    def symbolic_structure(self) -> tuple:
+        """Exponent, the joints that count and the loads' parent joints."""
+        return (
+            float(self.exponent),
+            tuple(int(i) for i in self._idx),
+            tuple(int(jid) for jid, _, _ in self._resolved),
+        )
+
+    def symbolic_value(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """Eqs. 15-16: tau = g(q) - sum_k J_k^T F_k, sum_i w_i |tau_i / s_i|^p, SX."""
+        ca = require_casadi()
+        loads = [
+            (jid, p[f"point{k}"], p[f"wrench{k}"]) for k, (jid, _, _) in enumerate(self._resolved)
+        ]
+        tau = kin.static_torque(loads)
+        idx = [int(i) for i in self._idx]
+        return symbolic_power_sum(ca, tau[idx] / p["scale"], p["weights"], self.exponent)
+
+    @classmethod
+    def example(cls, human: Any) -> TorqueCost:
+        """A 5 kg load in the right grip."""
+        frame = "right_grip" if "right_grip" in human.frame_names else human.frame_names[-1]
+        return cls(loads=[{"frame": frame, "mass": 5.0}])

@@ -1,7 +1,7 @@
 """Goals: potentials on end-effector frames (Zhao and Badler 1989, section 3).
 
 All goals derive from :class:`Goal`; each defines a residual r(q) and its Jacobian, and the
-potential is ||r||^2.
+potential is ||r||^2. Each class registers its ``kind`` (:mod:`posture.terms`).
 """
 
 from posture.goals.direction import DirectionGoal
@@ -12,20 +12,10 @@ from posture.goals.plane import PlaneGoal
 from posture.goals.pose import PoseGoal
 from posture.goals.position import PositionGoal
 from posture.goals.region import RegionGoal
+from posture.terms.registry import GOALS
 
-#: Goal classes by the ``kind`` used in task files.
-GOAL_KINDS: dict[str, type[Goal]] = {
-    cls.kind: cls
-    for cls in (
-        PositionGoal,
-        OrientationGoal,
-        PoseGoal,
-        DirectionGoal,
-        LineGoal,
-        PlaneGoal,
-        RegionGoal,
-    )
-}
+#: Goal classes by the ``kind`` used in task files (a live view of the registry).
+GOAL_KINDS = GOALS
 
 __all__ = [
     "GOAL_KINDS",

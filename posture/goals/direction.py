@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -12,10 +14,15 @@ from posture.goals.goal import (
     as_vector,
     axis_jacobian,
     chord,
+    example_frame,
     vector_angle,
 )
 from posture.goals.orientation import DEFAULT_DEGREES_PER_METRE, angle_scale
 from posture.humans import Kinematics
+from posture.terms import Handle
+from posture.terms.symbolic import angle_scale as symbolic_angle_scale
+from posture.terms.symbolic import chord as symbolic_chord
+from posture.terms.symbolic import require_casadi
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -75,3 +82,53 @@ class DirectionGoal(Goal):
         scale = 1.0 / (angle_scale(self.degrees_per_metre) * chord(self.tolerance)) ** 2
         r, jac = self.residual(kin), self.jacobian(kin)
         return np.array([scale * (r @ r) - 1.0]), (2.0 * scale * r @ jac)[None, :]
+
+    def _symbolic_parts(self, kin: Any, p: Mapping[str, Any]) -> tuple[Any, Any]:
+        ca = require_casadi()
+        v = kin.rotation(self.frame) @ p["axis"]
+        to_target = p["target"] - kin.position(self.frame)
+        dist = ca.norm_2(to_target)
+        # At the target itself every direction is as good: u = v keeps the potential finite.
+        u = ca.if_else(dist > 1e-9, to_target / ca.fmax(dist, 1e-9), v)
+        return u, v
+
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """Target, aiming axis and d of eq. 10."""
+        return {
+            "target": self.target,
+            "axis": self.axis,
+            "degrees_per_metre": np.array(float(self.degrees_per_metre)),
+        }
+
+    def symbolic_structure(self) -> tuple:
+        """No facts beyond the class and frame."""
+        return ()
+
+    def symbolic_residual(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """Eq. 15: c_d (u - v), (3, 1) SX."""
+        u, v = self._symbolic_parts(kin, p)
+        return symbolic_angle_scale(p["degrees_per_metre"]) * (u - v)
+
+    def symbolic_blocks(self, kin: Any, p: Mapping[str, Any]) -> list[tuple[Any, Any]]:
+        """|u - v|^2 / chord(tol)^2 - 1 <= 0, i.e. the angle is within the tolerance."""
+        ca = require_casadi()
+        u, v = self._symbolic_parts(kin, p)
+        return [(u - v, 1.0 / symbolic_chord(ca, p["tolerance"]) ** 2)]
+
+    def handle(self, frame_position: np.ndarray) -> Handle:
+        """Moved by the point looked at."""
+        return Handle(np.array(self.target, float), np.eye(3), True, False)
+
+    def moved(self, position: np.ndarray | None, rotation: np.ndarray | None) -> DirectionGoal:
+        """The goal looking at the control's position."""
+        return self if position is None else self.replace(target=position)
+
+    def closest_point(self, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+        """The point looked at."""
+        return np.array(self.target, float)
+
+    @classmethod
+    def example(cls, human: Any) -> DirectionGoal:
+        """The gaze (or the right grip's x axis) at a point in front, low and right."""
+        frame = "gaze" if "gaze" in human.frame_names else example_frame(human)
+        return cls(frame=frame, target=[0.6, -0.3, 0.1])

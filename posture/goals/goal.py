@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import abc
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
@@ -26,6 +27,7 @@ import numpy.typing as npt
 
 from posture.exceptions import InvalidInput
 from posture.humans import Kinematics
+from posture.terms.base import Handle, Term
 from posture.validation import finite_number as _number
 
 
@@ -70,14 +72,34 @@ def axis_jacobian(axis: np.ndarray, jacobian: np.ndarray) -> np.ndarray:
     return -skew(axis) @ jacobian[3:]
 
 
+def rotation_with_z(axis: npt.ArrayLike) -> np.ndarray:
+    """A rotation whose z column is ``axis`` (normalised), (3, 3); the x column is arbitrary."""
+    z = np.asarray(axis, dtype=float)
+    z = z / np.linalg.norm(z)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
 def vector_angle(a: np.ndarray, b: np.ndarray) -> float:
     """Angle between two unit vectors [rad], accurate near 0 and pi."""
     return float(math.atan2(np.linalg.norm(np.cross(a, b)), float(np.dot(a, b))))
 
 
+def example_frame(human: Any) -> str:
+    """The frame the built-in goals' examples use: ``right_grip``, else the last frame."""
+    names = human.frame_names
+    return "right_grip" if "right_grip" in names else names[-1]
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
-class Goal(abc.ABC):
+class Goal(Term):
     """A spatial goal for an end-effector frame.
+
+    A concrete goal sets ``kind`` and defines :meth:`residual`, :meth:`jacobian` and
+    :meth:`errors` (the NumPy reference); for ``method = "ipopt"`` also
+    :meth:`symbolic_residual`. See :class:`posture.terms.Term` for the other back-ends.
 
     Attributes:
         frame: End-effector frame name of the human.
@@ -91,7 +113,8 @@ class Goal(abc.ABC):
         name: Optional label for reports.
     """
 
-    kind: ClassVar[str] = ""
+    family: ClassVar[str] = "goal"
+    required: ClassVar[tuple[str, ...]] = ("residual", "jacobian", "errors")
     error_unit: ClassVar[str] = "m"
 
     frame: str
@@ -183,3 +206,56 @@ class Goal(abc.ABC):
         scale = 1.0 / self.tolerance**2
         g = np.array([scale * (r @ r) - 1.0])
         return g, (2.0 * scale * r @ self.jacobian(kin))[None, :]
+
+    # CasADi form ---------------------------------------------------------------------------
+
+    def symbolic_residual(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """The residual r(q) in CasADi, (k, 1) SX, the same formula as :meth:`residual`.
+
+        Args:
+            kin: Symbolic kinematics of the human
+                (:class:`posture.solvers.ipopt.kinematics.SymbolicKinematics`).
+            p: The goal's parameters as symbols: ``weight``, ``tolerance`` and
+                :meth:`symbolic_parameters`.
+        """
+        raise NotImplementedError  # pragma: no cover - has_symbolic_form() guards it
+
+    def symbolic_blocks(self, kin: Any, p: Mapping[str, Any]) -> list[tuple[Any, Any]] | None:
+        """Hard-goal constraint blocks [(e_b, k_b)], g_b = k_b ||e_b||^2 - 1 <= 0, or None.
+
+        ``None`` (the default) is the single block (r, 1 / tolerance^2) of Mi et al. eq. 17
+        for residuals in metres; goals with angular parts give one block per angle, the
+        same constraints as :meth:`constraints`.
+        """
+        return None
+
+    @classmethod
+    def has_symbolic_form(cls) -> bool:
+        """Whether the class defines :meth:`symbolic_residual`."""
+        return cls.symbolic_residual is not Goal.symbolic_residual
+
+    # Viewer handle -------------------------------------------------------------------------
+
+    def handle(self, frame_position: np.ndarray) -> Handle:
+        """The viewer's transform control for this goal (default: fixed, hidden, at the frame).
+
+        Args:
+            frame_position: Current position of the goal's frame, (3,) [m].
+        """
+        return Handle(np.array(frame_position, float), np.eye(3), False, False)
+
+    def moved(self, position: np.ndarray | None, rotation: np.ndarray | None) -> Goal:
+        """The goal moved to a control's pose (the inverse of :meth:`handle`).
+
+        Args:
+            position: New control position, (3,) [m], or ``None`` to keep it.
+            rotation: New control orientation, (3, 3), or ``None`` to keep it.
+        """
+        return self
+
+    def closest_point(self, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+        """The point of the goal nearest to the frame at ``position``, (3,) [m].
+
+        What the viewer's error line joins; the default is the frame itself.
+        """
+        return np.array(position, float)

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from posture.goals.goal import Goal, as_unit_vector, as_vector
+from posture.goals.goal import Goal, as_unit_vector, as_vector, example_frame, rotation_with_z
 from posture.humans import Kinematics
+from posture.terms import Handle
+from posture.terms.symbolic import require_casadi
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -48,3 +52,41 @@ class LineGoal(Goal):
     def hessian_dot(self, kin: Kinematics, v: np.ndarray) -> np.ndarray:
         """(I - nu nu^T) is constant: the point Hessian contracted with P v, (nv, nv)."""
         return kin.point_hessian_dot(self.frame, self._projector() @ v)
+
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """Point and direction of the line."""
+        return {"point": self.point, "direction": self.direction}
+
+    def symbolic_structure(self) -> tuple:
+        """No facts beyond the class and frame."""
+        return ()
+
+    def symbolic_residual(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """Eq. 18: (I - nu nu^T)(r - p), (3, 1) SX."""
+        ca = require_casadi()
+        d = kin.position(self.frame) - p["point"]
+        nu = p["direction"]
+        return d - nu * ca.dot(nu, d)
+
+    def handle(self, frame_position: np.ndarray) -> Handle:
+        """Moved and turned: the direction is the control's z axis."""
+        return Handle(np.array(self.point, float), rotation_with_z(self.direction), True, True)
+
+    def moved(self, position: np.ndarray | None, rotation: np.ndarray | None) -> LineGoal:
+        """The line through the control's position along its z axis."""
+        changes: dict[str, Any] = {}
+        if position is not None:
+            changes["point"] = position
+        if rotation is not None:
+            changes["direction"] = np.asarray(rotation, float)[:, 2]
+        return self.replace(**changes) if changes else self
+
+    def closest_point(self, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+        """The foot of the perpendicular from the frame."""
+        d = np.asarray(self.direction, float)
+        return self.point + float((position - self.point) @ d) * d
+
+    @classmethod
+    def example(cls, human: Any) -> LineGoal:
+        """The right grip on a slanted line in front of the body."""
+        return cls(frame=example_frame(human), point=[0.4, -0.2, 0.2], direction=[0, 1, 1])

@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from posture.exceptions import InvalidInput
-from posture.goals.goal import Goal, axis_jacobian, chord, vector_angle
+from posture.goals.goal import Goal, axis_jacobian, chord, example_frame, vector_angle
 from posture.humans import Kinematics
+from posture.terms import Handle
+from posture.terms.symbolic import angle_scale as symbolic_angle_scale
+from posture.terms.symbolic import chord as symbolic_chord
+from posture.terms.symbolic import require_casadi
 
 #: Default angle made as important as one metre of distance [deg]: 1 deg ~ 1 cm.
 DEFAULT_DEGREES_PER_METRE = 100.0
@@ -99,6 +105,39 @@ class OrientationGoal(Goal):
         """Per axis: |a_e - a_g|^2 / chord(tol)^2 - 1 <= 0, i.e. angle <= tolerance."""
         return _axis_constraints(self, kin, self.target, self.tolerance)
 
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """The goal axes and the scales of eq. 10."""
+        return {"target": self.target, **_scale_fields(self)}
+
+    def symbolic_structure(self) -> tuple:
+        """The active axes (a zero weight drops an axis)."""
+        return (tuple(k for k, _ in self._axes()),)
+
+    def symbolic_residual(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """Eq. 11: c_dx (x_e - x_g), c_dy (y_e - y_g) over the active axes, SX."""
+        ca = require_casadi()
+        rot = kin.rotation(self.frame)
+        scales = symbolic_scales(p)
+        return ca.vertcat(*(scales[k] * (rot[:, k] - p["target"][:, k]) for k, _ in self._axes()))
+
+    def symbolic_blocks(self, kin: Any, p: Mapping[str, Any]) -> list[tuple[Any, Any]]:
+        """Per axis |a_e - a_g|^2 / chord(tol)^2 - 1 <= 0."""
+        return symbolic_axis_blocks(self, kin, p["target"], p["tolerance"])
+
+    def handle(self, frame_position: np.ndarray) -> Handle:
+        """Turned (the control sits on the end effector)."""
+        return Handle(np.array(frame_position, float), np.array(self.target, float), False, True)
+
+    def moved(self, position: np.ndarray | None, rotation: np.ndarray | None) -> OrientationGoal:
+        """The goal with the control's rotation as target."""
+        return self if rotation is None else self.replace(target=rotation)
+
+    @classmethod
+    def example(cls, human: Any) -> OrientationGoal:
+        """The right grip's x axis forward and slightly down, y to the left."""
+        c, s = math.cos(0.3), math.sin(0.3)
+        return cls(frame=example_frame(human), target=[[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
 
 def _check_orientation_weights(goal: OrientationGoal | object) -> None:
     d = float(goal.degrees_per_metre)  # type: ignore[attr-defined]
@@ -122,3 +161,26 @@ def _axis_constraints(
         values.append(scale * (diff @ diff) - 1.0)
         rows.append(2.0 * scale * diff @ axis_jacobian(rot[:, k], jac))
     return np.array(values), np.array(rows)
+
+
+_SCALE_FIELDS = ("degrees_per_metre", "weight_x", "weight_y")
+
+
+def _scale_fields(goal: Goal) -> dict[str, np.ndarray]:
+    return {f: np.array(float(getattr(goal, f))) for f in _SCALE_FIELDS}
+
+
+def symbolic_scales(p: Mapping[str, Any], extra: Any = 1.0) -> tuple[Any, Any]:
+    """c_dx, c_dy of eq. 10 from parameter symbols (times ``extra``)."""
+    c = symbolic_angle_scale(p["degrees_per_metre"]) * extra
+    return c * p["weight_x"], c * p["weight_y"]
+
+
+def symbolic_axis_blocks(
+    goal: Goal, kin: Any, target: Any, tolerance: Any
+) -> list[tuple[Any, Any]]:
+    """Per active axis (a_e - a_g, 1 / chord(tol)^2): the angle is within ``tolerance``."""
+    ca = require_casadi()
+    rot = kin.rotation(goal.frame)
+    scale = 1.0 / symbolic_chord(ca, tolerance) ** 2
+    return [(rot[:, k] - target[:, k], scale) for k, _ in goal._axes()]  # type: ignore[attr-defined]

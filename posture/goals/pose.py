@@ -3,20 +3,27 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from posture.exceptions import InvalidInput
-from posture.goals.goal import Goal, as_vector, axis_jacobian, vector_angle
+from posture.goals.goal import Goal, as_vector, axis_jacobian, example_frame, vector_angle
 from posture.goals.orientation import (
     DEFAULT_DEGREES_PER_METRE,
     _axis_constraints,
     _check_orientation_weights,
+    _scale_fields,
     angle_scale,
     as_rotation,
+    symbolic_axis_blocks,
+    symbolic_scales,
 )
 from posture.humans import Kinematics
+from posture.terms import Handle
+from posture.terms.symbolic import require_casadi
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -98,3 +105,60 @@ class PoseGoal(Goal):
         j_pos = (2.0 * scale * diff @ kin.jacobian(self.frame)[:3])[None, :]
         g_ang, j_ang = _axis_constraints(self, kin, self.rotation, self.angle_tolerance)
         return np.concatenate([g_pos, g_ang]), np.vstack([j_pos, j_ang])
+
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """Target, rotation, w_p, the angle tolerance and the scales of eq. 10."""
+        return {
+            "target": self.target,
+            "rotation": self.rotation,
+            "position_weight": np.array(self.position_weight),
+            "angle_tolerance": np.array(self.angle_tolerance),
+            **_scale_fields(self),
+        }
+
+    def symbolic_structure(self) -> tuple:
+        """The active axes."""
+        return (tuple(k for k, _ in self._axes()),)
+
+    def symbolic_residual(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """Eq. 14: [sqrt(w_p)(r - p); sqrt(w_o) c_d (axes_e - axes_g)], SX."""
+        ca = require_casadi()
+        rot = kin.rotation(self.frame)
+        wp = p["position_weight"]
+        scales = symbolic_scales(p, ca.sqrt(1.0 - wp))
+        parts = [ca.sqrt(wp) * (kin.position(self.frame) - p["target"])]
+        parts += [scales[k] * (rot[:, k] - p["rotation"][:, k]) for k, _ in self._axes()]
+        return ca.vertcat(*parts)
+
+    def symbolic_blocks(self, kin: Any, p: Mapping[str, Any]) -> list[tuple[Any, Any]]:
+        """Position within tolerance (eq. 17 squared) and each axis within its angle."""
+        diff = kin.position(self.frame) - p["target"]
+        blocks = [(diff, 1.0 / p["tolerance"] ** 2)]
+        return blocks + symbolic_axis_blocks(self, kin, p["rotation"], p["angle_tolerance"])
+
+    def handle(self, frame_position: np.ndarray) -> Handle:
+        """Moved and turned."""
+        return Handle(np.array(self.target, float), np.array(self.rotation, float), True, True)
+
+    def moved(self, position: np.ndarray | None, rotation: np.ndarray | None) -> PoseGoal:
+        """The goal at the control's pose."""
+        changes: dict[str, Any] = {}
+        if position is not None:
+            changes["target"] = position
+        if rotation is not None:
+            changes["rotation"] = rotation
+        return self.replace(**changes) if changes else self
+
+    def closest_point(self, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+        """The target."""
+        return np.array(self.target, float)
+
+    @classmethod
+    def example(cls, human: Any) -> PoseGoal:
+        """The right grip at a point in front, its x axis forward and slightly down."""
+        c, s = math.cos(0.3), math.sin(0.3)
+        return cls(
+            frame=example_frame(human),
+            target=[0.4, -0.25, 0.25],
+            rotation=[[c, 0, s], [0, 1, 0], [-s, 0, c]],
+        )

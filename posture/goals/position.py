@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from posture.goals.goal import Goal, as_vector
+from posture.goals.goal import Goal, as_vector, example_frame
 from posture.humans import Kinematics
+from posture.terms import FramePoint, Handle
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -43,3 +46,36 @@ class PositionGoal(Goal):
     def hessian_dot(self, kin: Kinematics, v: np.ndarray) -> np.ndarray:
         """sum_i v_i d2 p_i / dq dq of the frame origin, (nv, nv)."""
         return kin.point_hessian_dot(self.frame, v)
+
+    def compiled_form(self) -> FramePoint:
+        """The frame point of the fused kernels (residual R - p)."""
+        return FramePoint(self.frame, self.target)
+
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """The target p."""
+        return {"target": self.target}
+
+    def symbolic_structure(self) -> tuple:
+        """No facts beyond the class and frame."""
+        return ()
+
+    def symbolic_residual(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """R - p (eq. 8), (3, 1) SX."""
+        return kin.position(self.frame) - p["target"]
+
+    def handle(self, frame_position: np.ndarray) -> Handle:
+        """Moved by its target."""
+        return Handle(np.array(self.target, float), np.eye(3), True, False)
+
+    def moved(self, position: np.ndarray | None, rotation: np.ndarray | None) -> PositionGoal:
+        """The goal with the control's position as target."""
+        return self if position is None else self.replace(target=position)
+
+    def closest_point(self, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+        """The target."""
+        return np.array(self.target, float)
+
+    @classmethod
+    def example(cls, human: Any) -> PositionGoal:
+        """The right grip 45 cm forward, 20 cm right and 30 cm up."""
+        return cls(frame=example_frame(human), target=[0.45, -0.2, 0.3])

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from posture.exceptions import InvalidInput
-from posture.goals.goal import Goal, as_vector
+from posture.goals.goal import Goal, as_vector, example_frame
 from posture.humans import Kinematics
+from posture.terms import Handle
+from posture.terms.symbolic import require_casadi
 
 SHAPES = ("box", "sphere")
 
@@ -92,3 +96,46 @@ class RegionGoal(Goal):
         if dist <= self.radius:
             return np.zeros((kin.q.size, kin.q.size))
         return kin.point_hessian_dot(self.frame, (1.0 - self.radius / dist) * v)
+
+    def symbolic_parameters(self) -> dict[str, np.ndarray]:
+        """Centre and half extents (box) or radius (sphere)."""
+        if self.shape == "box":
+            return {"center": self.center, "half_extents": self.half_extents}
+        return {"center": self.center, "radius": np.array(self.radius)}
+
+    def symbolic_structure(self) -> tuple:
+        """The shape."""
+        return (self.shape,)
+
+    def symbolic_residual(self, kin: Any, p: Mapping[str, Any]) -> Any:
+        """R - proj(r), (3, 1) SX: the squared distance to the region is C1."""
+        ca = require_casadi()
+        d = kin.position(self.frame) - p["center"]
+        if self.shape == "box":
+            half = p["half_extents"]
+            return d - ca.fmin(ca.fmax(d, -half), half)
+        dist = ca.norm_2(d)
+        return d * ca.fmax(0.0, 1.0 - p["radius"] / ca.fmax(dist, 1e-12))
+
+    def handle(self, frame_position: np.ndarray) -> Handle:
+        """Moved by its centre."""
+        return Handle(np.array(self.center, float), np.eye(3), True, False)
+
+    def moved(self, position: np.ndarray | None, rotation: np.ndarray | None) -> RegionGoal:
+        """The region centred on the control's position."""
+        return self if position is None else self.replace(center=position)
+
+    def closest_point(self, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+        """The point of the region nearest the frame."""
+        d = position - self.center
+        if self.shape == "box":
+            return self.center + np.clip(d, -self.half_extents, self.half_extents)
+        dist = float(np.linalg.norm(d))
+        return position if dist <= self.radius else self.center + d * (self.radius / dist)
+
+    @classmethod
+    def example(cls, human: Any) -> RegionGoal:
+        """The right grip inside a 10 cm box in front of the body."""
+        return cls(
+            frame=example_frame(human), center=[0.45, -0.2, 0.3], half_extents=[0.05, 0.05, 0.05]
+        )

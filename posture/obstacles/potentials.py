@@ -149,6 +149,8 @@ class ObstaclePotential(CostTerm):
     """
 
     kind = "obstacle"
+    in_task_files = False
+    symbolic_callback = True
     obstacles: Sequence[Obstacle] = ()
     links: Sequence[Link] | None = None
     time: float = 0.0
@@ -171,6 +173,12 @@ class ObstaclePotential(CostTerm):
                     f"rho_min: must be < rho_0 = {obstacle.rho_0:g} of obstacles.{i} "
                     f"('{obstacle.name}'), got {self.rho_min:g}"
                 )
+
+    def symbolic_structure(self) -> tuple:
+        """Its links' end points and row layout; the callback reads the obstacles' numbers."""
+        from posture.casadi_terms import clearance_structure
+
+        return clearance_structure(self)
 
     def bind(self, human: Human, initial: np.ndarray | None = None) -> ObstaclePotential:
         """Resolve the links and which of them each obstacle protects.

@@ -338,19 +338,6 @@ def test_pure_barrier_is_infinite_on_a_limit(body: Human) -> None:
 # Options ---------------------------------------------------------------------------------
 
 
-def test_cost_kinds_cover_every_term() -> None:
-    assert set(COST_KINDS) == {
-        "discomfort",
-        "effort",
-        "potential_energy",
-        "torque",
-        "dexterity",
-        "joint_limit_barrier",
-    }
-    for kind, cls in COST_KINDS.items():
-        assert cls.kind == kind
-
-
 def test_task_file_style_options_build_and_bind(body: Human) -> None:
     raw = {
         "discomfort": {"weight": 2.0, "weights": {"right_elbow_Z": [1.0, 3.0]}},
