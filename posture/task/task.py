@@ -4,8 +4,8 @@ A :class:`Task` is what a solver works on. It assembles the weighted sum of soft
 potentials and cost terms (Zhao and Badler eq. 2; Mi et al. 2004 "Cost Functions"), its
 gradient over the union of the goals' constraint chains (Zhao and Badler section 4), the
 hard-goal constraints (Mi et al. eq. 17), and the linear joint constraints a^T q = b and
-a^T q <= b (Zhao and Badler eq. 3). Tasks are built in code or read from TOML files whose
-schema is validated with pydantic (see ``docs/task-files.md``).
+a^T q <= b (Zhao and Badler eq. 3). Tasks are built in code or read from TOML files
+(:mod:`posture.task.files`, ``docs/task-files.md``).
 """
 
 from __future__ import annotations
@@ -13,49 +13,21 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import pydantic
 
 from posture.costs.cost import CostTerm
-from posture.exceptions import InvalidInput, PostureError, TaskFileError
+from posture.exceptions import InvalidInput
 from posture.goals import Goal
-from posture.humans import Human, Kinematics, data_dir, load_human
-from posture.terms.registry import cost_class, goal_class
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
-METHODS = ("projection", "ipopt", "slsqp", "lbfgsb")
-
-#: Strategies of each method that has them.
-STRATEGIES = {
-    "projection": ("local", "multistart", "sections"),
-    "ipopt": ("constrained", "weighted", "feasibility_first", "nested"),
-}
-
-
-@dataclass(frozen=True)
-class LinearConstraint:
-    """A linear joint constraint a^T q = b or a^T q <= b (Zhao and Badler eq. 3).
-
-    Attributes:
-        coefficients: Joint name -> coefficient of a.
-        value: b [rad or m].
-        equality: ``True`` for a^T q = b, ``False`` for a^T q <= b.
-    """
-
-    coefficients: Mapping[str, float]
-    value: float = 0.0
-    equality: bool = True
+from posture.humans import Human, Kinematics
+from posture.task import files
+from posture.task.linear import LinearConstraint
+from posture.task.methods import METHODS
 
 
 @dataclass(frozen=True)
@@ -379,8 +351,8 @@ class Task:
         Raises:
             TaskFileError: With the file and the field path of the first problem.
         """
-        file = resolve_task_path(path)
-        return cls.from_dict(read_toml_file(file), source=str(file), name=file.stem)
+        file = files.resolve_task_path(path)
+        return cls.from_dict(files.read_toml_file(file), source=str(file), name=file.stem)
 
     @classmethod
     def from_dict(
@@ -391,323 +363,5 @@ class Task:
         Raises:
             TaskFileError: With the field path of the first problem.
         """
-        try:
-            spec = TaskSpec.model_validate(dict(mapping))
-        except pydantic.ValidationError as exc:
-            err = exc.errors()[0]
-            where = ".".join(str(p) for p in err["loc"])
-            raise TaskFileError(_pydantic_message(err), field=where, source=source) from None
-        return _build(spec, source, name)
-
-
-def read_toml_file(file: Path) -> dict[str, Any]:
-    """Parse a task or study file.
-
-    Raises:
-        TaskFileError: Malformed TOML or an unreadable file, naming the file.
-    """
-    try:
-        with open(file, "rb") as stream:
-            return tomllib.load(stream)
-    except tomllib.TOMLDecodeError as exc:
-        raise TaskFileError(f"malformed TOML: {exc}", source=str(file)) from None
-    except OSError as exc:
-        raise TaskFileError(f"cannot read: {exc.strerror}", source=str(file)) from None
-
-
-def resolve_task_path(path: str | Path) -> Path:
-    """A task file path, or the catalogue file of a task name.
-
-    Raises:
-        TaskFileError: If neither exists, listing the catalogue.
-    """
-    file = Path(path)
-    if file.is_file():
-        return file
-    stem = file.name[:-5] if file.name.endswith(".toml") else file.name
-    candidate = data_dir("tasks") / f"{stem}.toml"
-    if candidate.is_file() and file.parent in (Path("."), Path("tasks")):
-        return candidate
-    names = ", ".join(sorted(p.stem for p in data_dir("tasks").glob("*.toml")))
-    raise TaskFileError(
-        f"task file '{path}' does not exist and is not a catalogue task (catalogue: {names})"
-    )
-
-
-# Schema ----------------------------------------------------------------------------------
-
-Number = float
-
-
-class _Strict(pydantic.BaseModel):
-    model_config = pydantic.ConfigDict(extra="forbid", arbitrary_types_allowed=False)
-
-
-class HumanSpec(_Strict):
-    """``[human]`` table."""
-
-    name: str = "full_body"
-    stature: float | None = pydantic.Field(default=None, gt=0.0, allow_inf_nan=False)
-    mass: float | None = pydantic.Field(default=None, gt=0.0, allow_inf_nan=False)
-    sex: Literal["male", "female"] | None = None
-    percentile: float | None = pydantic.Field(default=None, gt=0.0, lt=100.0)
-    preset: str | None = None
-
-
-class GoalEntry(pydantic.BaseModel):
-    """One ``[[goals]]`` entry; its kind is looked up in the registry."""
-
-    model_config = pydantic.ConfigDict(extra="allow")
-    kind: str
-    frame: str
-    weight: float = pydantic.Field(default=1.0, ge=0.0, allow_inf_nan=False)
-    hard: bool = False
-    tolerance: float | None = pydantic.Field(default=None, gt=0.0, allow_inf_nan=False)
-    root: str | None = None
-    name: str | None = None
-
-
-class CostEntry(pydantic.BaseModel):
-    """One ``[[costs]]`` entry; its kind is looked up in the registry."""
-
-    model_config = pydantic.ConfigDict(extra="allow")
-    kind: str
-    weight: float = pydantic.Field(default=1.0, ge=0.0, allow_inf_nan=False)
-
-
-class ConstraintEntry(_Strict):
-    """One ``[[constraints]]`` entry: a^T q = b (``equal``) or a^T q <= b (``less_equal``)."""
-
-    kind: Literal["equal", "less_equal"] = "equal"
-    coefficients: dict[str, float]
-    value: float = pydantic.Field(default=0.0, allow_inf_nan=False)
-
-
-class JointsSpec(_Strict):
-    """``[joints]`` table: which joints move."""
-
-    active: list[str] | None = None
-    frozen: list[str] = []
-
-
-class SolverSpec(_Strict):
-    """``[solver]`` table."""
-
-    method: Literal["projection", "ipopt", "slsqp", "lbfgsb"] = "projection"
-    strategy: str | None = None
-    max_iterations: int = pydantic.Field(default=500, gt=0)
-    starts: int = pydantic.Field(default=4, ge=1)
-    seed: int = 0
-
-
-class TaskSpec(_Strict):
-    """A task file."""
-
-    name: str | None = None
-    description: str = ""
-    human: str | HumanSpec = "full_body"
-    initial: str | list[float] | dict[str, float] = "neutral"
-    goals: list[GoalEntry] = []
-    costs: list[CostEntry] = []
-    constraints: list[ConstraintEntry] = []
-    obstacles: list[dict[str, Any]] = []
-    links: list[dict[str, Any]] = []
-    motion: dict[str, Any] | None = None
-    joints: JointsSpec = JointsSpec()
-    solver: SolverSpec = SolverSpec()
-
-    @pydantic.field_validator("initial")
-    @classmethod
-    def _finite_initial(cls, value: Any) -> Any:
-        values = value.values() if isinstance(value, dict) else value
-        if not isinstance(value, str) and not all(math.isfinite(v) for v in values):
-            raise ValueError("initial posture values must be finite")
-        return value
-
-
-def _pydantic_message(err: Mapping[str, Any]) -> str:
-    msg = str(err.get("msg", "invalid value"))
-    if err.get("type") == "extra_forbidden":
-        return "unknown field"
-    value = err.get("input")
-    if isinstance(value, (int, float, str, bool)) and err.get("type") != "missing":
-        return f"{msg} (got {value!r})"
-    return msg
-
-
-def _build(spec: TaskSpec, source: str | None, name: str) -> Task:
-    try:
-        human = _build_human(spec.human, source)
-    except PostureError as exc:
-        raise TaskFileError(str(exc), field="human", source=source) from None
-    goals = []
-    for i, entry in enumerate(spec.goals):
-        goals.append(_build_goal(entry, f"goals.{i}", source))
-    costs = []
-    for i, entry in enumerate(spec.costs):
-        costs.append(_build_cost(entry, f"costs.{i}", source))
-    constraints = tuple(
-        LinearConstraint(dict(c.coefficients), c.value, c.kind == "equal") for c in spec.constraints
-    )
-    obstacles: tuple[Any, ...] = ()
-    links: tuple[Any, ...] | None = None
-    if spec.obstacles or spec.links:
-        from posture.obstacles import default_links, link_from_spec, obstacles_from_specs
-
-        obstacles = tuple(obstacles_from_specs(spec.obstacles, "obstacles", source))
-        if spec.links:
-            custom = tuple(
-                link_from_spec(entry, f"links.{i}", source) for i, entry in enumerate(spec.links)
-            )
-            base = _guard(lambda: tuple(default_links(human)), "links", source)
-            links = base + custom
-    strategy = spec.solver.strategy
-    if strategy is not None:
-        valid = STRATEGIES.get(spec.solver.method, ())
-        if strategy not in valid:
-            raise TaskFileError(
-                f"'{strategy}' is not a strategy of method '{spec.solver.method}'; valid: "
-                + (", ".join(valid) or "none"),
-                field="solver.strategy",
-                source=source,
-            )
-    options = {
-        **({"strategy": strategy} if strategy is not None else {}),
-        "max_iterations": spec.solver.max_iterations,
-        "starts": spec.solver.starts,
-        "seed": spec.solver.seed,
-    }
-    kwargs: dict[str, Any] = {
-        "human": human,
-        "costs": tuple(costs),
-        "constraints": constraints,
-        "obstacles": obstacles,
-        "links": links,
-        "active_joints": None if spec.joints.active is None else tuple(spec.joints.active),
-        "frozen_joints": tuple(spec.joints.frozen),
-        "method": spec.solver.method,
-        "options": options,
-        "name": spec.name or name,
-        "description": spec.description,
-    }
-    # Validate against the human field by field, so that errors carry the field path.
-    _guard(lambda: human.posture(spec.initial, "initial"), "initial", source)
-    for i, goal in enumerate(goals):
-        _guard(lambda g=goal: human.frame_id(g.frame), f"goals.{i}.frame", source)
-        if goal.root is not None:
-            _guard(lambda g=goal: human.chain(g.frame, g.root), f"goals.{i}.root", source)
-    for i, cost in enumerate(costs):
-        _guard(lambda c=cost: c.bind(human, human.neutral), f"costs.{i}", source)
-    for i, con in enumerate(constraints):
-        for joint in con.coefficients:
-            _guard(
-                lambda j=joint: human.joint_index(j),
-                f"constraints.{i}.coefficients",
-                source,
-            )
-    for key in ("active", "frozen"):
-        for joint in getattr(spec.joints, key) or []:
-            _guard(lambda j=joint: human.joint_index(j), f"joints.{key}", source)
-    where = "obstacles" if obstacles else ""
-    return _guard(lambda: Task(goals=tuple(goals), initial=spec.initial, **kwargs), where, source)
-
-
-def _guard(fn: Any, where: str, source: str | None) -> Any:
-    try:
-        return fn()
-    except TaskFileError:
-        raise
-    except PostureError as exc:
-        raise TaskFileError(str(exc), field=where, source=source) from None
-
-
-def _build_human(spec: str | HumanSpec, source: str | None) -> Human:
-    if isinstance(spec, str):
-        return load_human(_relative(spec, source))
-    return load_human(
-        _relative(spec.name, source),
-        stature=spec.stature,
-        mass=spec.mass,
-        sex=spec.sex,
-        percentile=spec.percentile,
-        preset=spec.preset,
-    )
-
-
-def _relative(name: str, source: str | None) -> str:
-    if source and name.endswith((".urdf", ".toml")):
-        candidate = Path(source).parent / name
-        if candidate.exists():
-            return str(candidate)
-    return name
-
-
-def _kind(lookup: Any, kind: str, where: str, source: str | None) -> type:
-    try:
-        return lookup(kind, "kind")
-    except InvalidInput as exc:
-        message = str(exc).removeprefix("kind: ")
-        raise TaskFileError(message, field=f"{where}.kind", source=source) from None
-
-
-def _build_goal(entry: GoalEntry, where: str, source: str | None) -> Goal:
-    cls = _kind(goal_class, entry.kind, where, source)
-    kwargs = entry.model_dump(exclude_none=True, exclude={"kind"})
-    valid = {f.name for f in dataclasses.fields(cls) if f.init}
-    for key in kwargs:
-        if key not in valid:
-            raise TaskFileError(
-                f"unknown field for a {entry.kind} goal; valid fields: " + ", ".join(sorted(valid)),
-                field=f"{where}.{key}",
-                source=source,
-            )
-    missing = [
-        f.name
-        for f in dataclasses.fields(cls)
-        if f.init
-        and f.default is dataclasses.MISSING
-        and f.default_factory is dataclasses.MISSING
-        and f.name not in kwargs
-    ]
-    if missing:
-        raise TaskFileError(
-            f"a {entry.kind} goal needs: {', '.join(missing)}",
-            field=f"{where}.{missing[0]}",
-            source=source,
-        )
-    try:
-        return cls(**kwargs)
-    except InvalidInput as exc:
-        text = str(exc)
-        key = text.split(":", 1)[0]
-        at = f"{where}.{key}" if key in valid else where
-        message = text.split(":", 1)[1].strip() if key in valid else text
-        raise TaskFileError(message, field=at, source=source) from None
-
-
-def _build_cost(entry: CostEntry, where: str, source: str | None) -> CostTerm:
-    cls = _kind(cost_class, entry.kind, where, source)
-    kwargs = entry.model_dump(exclude={"kind"})
-    valid = {f.name for f in dataclasses.fields(cls) if f.init}
-    for key in kwargs:
-        if key not in valid:
-            raise TaskFileError(
-                f"unknown option for a {entry.kind} cost; valid options: "
-                + ", ".join(sorted(valid)),
-                field=f"{where}.{key}",
-                source=source,
-            )
-    try:
-        return cls(**kwargs)
-    except (InvalidInput, TypeError) as exc:
-        raise TaskFileError(str(exc), field=where, source=source) from None
-
-
-def catalogue_tasks() -> dict[str, Path]:
-    """The task files shipped in ``tasks/``, by name."""
-    return {p.stem: p for p in sorted(data_dir("tasks").glob("*.toml"))}
-
-
-def as_posture(human: Human, values: Sequence[float] | str | Mapping[str, float]) -> np.ndarray:
-    """Validate a posture for ``human`` (see :meth:`Human.posture`)."""
-    return human.posture(values)
+        arguments, where = files.task_arguments(mapping, source, name)
+        return files.guard(lambda: cls(**arguments), where, source)
