@@ -39,3 +39,13 @@ def test_example_runs_and_both_methods_agree(index: int, tmp_path: Path) -> None
     assert all(m.group(2) == "True" for m in found.values()), lines
     costs = [float(m.group(3)) for m in found.values()]
     assert abs(costs[0] - costs[1]) <= 1e-3 * max(1.0, abs(costs[0])), lines
+
+
+def test_task_file_docs_list_every_builtin_kind() -> None:
+    from posture.terms import cost_kinds, goal_kinds, is_builtin
+
+    text = (DOC.parent / "task-files.md").read_text()
+    for table in (goal_kinds(task_files=True), cost_kinds(task_files=True)):
+        for kind, cls in table.items():
+            if is_builtin(cls):
+                assert f"| `{kind}` |" in text, kind
