@@ -18,6 +18,7 @@ from posture.costs.discomfort import (
     resolve_joint_values,
 )
 from posture.humans import Human, Kinematics
+from posture.workspace import ThreadData
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -53,7 +54,7 @@ class PotentialEnergyCost(CostTerm):
     reference: JointValuesSpec | None = None
 
     _human: Human | None = field(default=None, init=False, repr=False)
-    _data: pin.Data | None = field(default=None, init=False, repr=False)
+    _data: ThreadData | None = field(default=None, init=False, repr=False)
     _energy0: float = field(default=0.0, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -68,7 +69,7 @@ class PotentialEnergyCost(CostTerm):
             initial: The task's initial posture, (nq,).
 
         Returns:
-            The bound term, with its own Pinocchio data.
+            The bound term, with its own Pinocchio data (one per thread).
         """
         bound = replace(self)
         base = human.posture(np.asarray(initial, dtype=float), "initial")
@@ -76,14 +77,14 @@ class PotentialEnergyCost(CostTerm):
         data = human.model.createData()
         energy0 = float(pin.computePotentialEnergy(human.model, data, q0))
         object.__setattr__(bound, "_human", human)
-        object.__setattr__(bound, "_data", data)
+        object.__setattr__(bound, "_data", ThreadData(human.model))
         object.__setattr__(bound, "_energy0", energy0)
         return bound
 
     def energy(self, kin: Kinematics) -> float:
         """Absolute potential energy of the moving bodies, -sum m_i g^T c_i(q) [J]."""
         human = require_bound(self, kin)
-        return float(pin.computePotentialEnergy(human.model, self._data, kin.q))
+        return float(pin.computePotentialEnergy(human.model, self._data.get(), kin.q))
 
     def value(self, kin: Kinematics) -> float:
         """Eq. 3 relative to the reference posture, V(q) - V(q_0) [J]."""
@@ -92,7 +93,7 @@ class PotentialEnergyCost(CostTerm):
     def gradient(self, kin: Kinematics) -> np.ndarray:
         """Generalized gravity torque g(q) = dV/dq, (nv,) [N m]."""
         human = require_bound(self, kin)
-        return pin.computeGeneralizedGravity(human.model, self._data, kin.q).copy()
+        return pin.computeGeneralizedGravity(human.model, self._data.get(), kin.q).copy()
 
     def symbolic_parameters(self) -> dict[str, np.ndarray]:
         """The energy of the reference posture."""

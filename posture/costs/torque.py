@@ -27,6 +27,7 @@ from posture.goals.goal import as_vector
 from posture.humans import Human, Kinematics
 from posture.terms.symbolic import power_sum as symbolic_power_sum
 from posture.terms.symbolic import require_casadi
+from posture.workspace import ThreadData
 
 _LOAD_KEYS = ("frame", "force", "mass", "moment")
 
@@ -124,8 +125,8 @@ class TorqueCost(CostTerm):
     torque counts as a fraction of what the joint can deliver. The fixed root body has
     no joint and no torque.
 
-    Evaluation uses ``pin.computeStaticTorque`` on the term's own data, with each load
-    expressed in the local frame of its parent joint. The gradient uses
+    Evaluation uses ``pin.computeStaticTorque`` on the term's own data (one per thread),
+    with each load expressed in the local frame of its parent joint. The gradient uses
     ``pin.computeStaticTorqueDerivatives``, which differentiates with the local-frame
     forces held fixed; a load fixed in the *world* turns in that frame as the joint
     turns, so the derivative of that rotation, ``-J_i^T dF_i/dq`` with ``dF_i/dq_k =
@@ -154,7 +155,7 @@ class TorqueCost(CostTerm):
     joints: Sequence[str] | None = None
 
     _human: Human | None = field(default=None, init=False, repr=False)
-    _data: pin.Data | None = field(default=None, init=False, repr=False)
+    _data: ThreadData | None = field(default=None, init=False, repr=False)
     _idx: np.ndarray | None = field(default=None, init=False, repr=False)
     _scaled_weights: np.ndarray | None = field(default=None, init=False, repr=False)
     _scale: np.ndarray | None = field(default=None, init=False, repr=False)
@@ -190,7 +191,7 @@ class TorqueCost(CostTerm):
             initial: The task's initial posture (unused), (nq,).
 
         Returns:
-            The bound term, with its own Pinocchio data.
+            The bound term, with its own Pinocchio data (one per thread).
         """
         model = human.model
         bound = replace(self)
@@ -220,7 +221,7 @@ class TorqueCost(CostTerm):
                 (int(frame.parentJoint), pin.SE3(frame.placement), load.wrench(gravity))
             )
         object.__setattr__(bound, "_human", human)
-        object.__setattr__(bound, "_data", model.createData())
+        object.__setattr__(bound, "_data", ThreadData(model))
         object.__setattr__(bound, "_idx", idx)
         object.__setattr__(bound, "_scaled_weights", weights[idx])
         object.__setattr__(bound, "_scale", scale[idx])
@@ -229,7 +230,7 @@ class TorqueCost(CostTerm):
 
     def _external_forces(self, q: np.ndarray) -> list[pin.Force]:
         """The loads as spatial forces in their parent joints' local frames."""
-        model, data = self._human.model, self._data
+        model, data = self._human.model, self._data.get()
         fext = [pin.Force.Zero() for _ in range(model.njoints)]
         if not self._resolved:
             return fext
@@ -247,12 +248,14 @@ class TorqueCost(CostTerm):
         human = require_bound(self, kin)
         q = np.asarray(kin.q, dtype=float)
         fext = self._external_forces(q)
-        return pin.computeStaticTorque(human.model, self._data, q, pin.StdVec_Force(fext)).copy()
+        return pin.computeStaticTorque(
+            human.model, self._data.get(), q, pin.StdVec_Force(fext)
+        ).copy()
 
     def torque_derivatives(self, kin: Kinematics) -> np.ndarray:
         """Derivative d tau / dq with the loads fixed in the world, (nv, nv) [N m]."""
         human = require_bound(self, kin)
-        model, data = human.model, self._data
+        model, data = human.model, self._data.get()
         q = np.asarray(kin.q, dtype=float)
         fext = self._external_forces(q)
         dtau = pin.computeStaticTorqueDerivatives(model, data, q, pin.StdVec_Force(fext)).copy()
