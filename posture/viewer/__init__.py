@@ -21,10 +21,14 @@ __all__ = ["PortInUse", "ViewerApp", "build_viewer", "view_command"]
 
 def __getattr__(name: str) -> Any:
     # Lazy: ``import posture.viewer`` must not start viser (the CLI imports the command).
-    if name in ("ViewerApp", "PortInUse"):
-        from posture.viewer import app
+    if name == "ViewerApp":
+        from posture.viewer.app import ViewerApp
 
-        return getattr(app, name)
+        return ViewerApp
+    if name == "PortInUse":
+        from posture.viewer.server import PortInUse
+
+        return PortInUse
     if name in ("build_viewer", "view_command"):
         from posture.viewer import commands
 

@@ -2,13 +2,10 @@
 
 :class:`ViewerApp` serves one task. The scene shows the human, its goals (by kind) and the
 task's obstacles; every goal has a transform control, and dragging it re-solves the task with
-the current posture as the warm start (``posture.solve(task, method, q0=q)``). Drag events
-arrive faster than a solve on a slow machine, so they are coalesced: a solver thread always
-takes the latest pose of each dragged goal, solves once and redraws (latest wins, nothing
-queues up). The GUI panels show the solver status and achieved re-solve rate, the method, the
-cost weights, the human and its anthropometry, each cost term, each goal's error and reach
-status, RULA/REBA/OWAS scores and the joint table against the limits (joints within 5 % of
-their range from a limit are highlighted), with reset, JSON export and screenshot buttons.
+the current posture as the warm start (``posture.solve(task, method, q0=q)``). Drags are
+coalesced (:mod:`posture.viewer.drag`): a solver thread takes the latest pose of each dragged
+goal, solves once and redraws. The GUI (:mod:`posture.viewer.controls`) shows the panels of
+:mod:`posture.viewer.panels` and steers the app.
 
 The methods of :class:`ViewerApp` (``move_goal``, ``set_method``, ``set_cost_weight``,
 ``set_human``, ``show_posture``, ``reset``, ``export``, ``screenshot``) are the server API:
@@ -17,11 +14,7 @@ the GUI calls them, and so can scripts and tests. They are thread-safe.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import errno
-import io
-import json
 import socket
 import threading
 import time
@@ -37,113 +30,26 @@ from posture.exceptions import InvalidInput, PostureError
 from posture.humans import Human, load_human, scale_human
 from posture.result import Result
 from posture.task import METHODS, Evaluation, Task
-from posture.viewer.scene import (
-    GoalVisual,
-    HumanVisual,
-    ObstacleVisual,
-    clearances,
-    goal_from_gizmo,
-    goal_gizmo,
-    human_visual,
-    obstacles_of,
-    rotation_from_wxyz,
-    task_links,
+from posture.viewer.controls import Controls
+from posture.viewer.drag import DragQueue
+from posture.viewer.export import export_payload
+from posture.viewer.goal_handles import goal_from_gizmo, goal_gizmo
+from posture.viewer.goal_visual import GoalVisual
+from posture.viewer.human_visual import HumanVisual, human_visual
+from posture.viewer.obstacle_visual import ObstacleVisual, clearances, obstacles_of, task_links
+from posture.viewer.panels import (
+    costs_text,
+    ergonomic_scores,
+    ergonomics_text,
+    goals_text,
+    joints_html,
+    status_text,
 )
+from posture.viewer.rotations import rotation_from_wxyz
+from posture.viewer.server import open_server, require_viser, stop_server
 
-#: Share of a joint's range within which it counts as close to a limit.
-NEAR_LIMIT = 0.05
 #: Shortest time between two panel refreshes while dragging [s].
 PANEL_PERIOD = 0.1
-_CUSTOM = "custom"
-
-
-class PortInUse(InvalidInput):
-    """The viewer's port is taken by another program."""
-
-
-class ViewerNotAvailable(PostureError):
-    """viser, which the viewer needs, is not installed."""
-
-
-@dataclasses.dataclass(frozen=True)
-class JointRow:
-    """One row of the joint table.
-
-    Attributes:
-        name: Joint name.
-        value: Joint value [rad or m].
-        lower: Lower limit.
-        upper: Upper limit.
-        active: Whether the task moves the joint.
-        near_limit: Whether the value is within :data:`NEAR_LIMIT` of the range from a limit.
-        prismatic: Whether the joint is prismatic (values in metres, else radians).
-    """
-
-    name: str
-    value: float
-    lower: float
-    upper: float
-    active: bool
-    near_limit: bool
-    prismatic: bool = False
-
-
-def joint_rows(human: Human, q: np.ndarray, active: npt.ArrayLike = ()) -> list[JointRow]:
-    """The joint table: each joint against its limits.
-
-    A joint is near a limit when its distance to the limit is at most 5 % of its range
-    (joints without range never are).
-    """
-    moving = {int(i) for i in np.asarray(active, dtype=int).reshape(-1)}
-    rows = []
-    for i, name in enumerate(human.joint_names):
-        lo, hi, v = float(human.lower[i]), float(human.upper[i]), float(q[i])
-        span = hi - lo
-        # The relative slack keeps a joint exactly at 5 % near despite rounding.
-        near = (
-            span > 0.0
-            and np.isfinite(span)
-            and min(v - lo, hi - v) <= NEAR_LIMIT * span * (1 + 1e-12)
-        )
-        kind = human.model.joints[i + 1].shortname()
-        prismatic = kind.startswith("JointModelP")
-        rows.append(JointRow(name, v, lo, hi, i in moving, bool(near), prismatic))
-    return rows
-
-
-def check_bind(host: str, port: int) -> None:
-    """Fail early, with one line, if the viewer cannot listen on ``host:port``.
-
-    viser would silently move to the next free port; the viewer refuses instead, so the URL
-    it prints is the one asked for.
-
-    Raises:
-        InvalidInput: Bad port number or a host that is not an address of this machine.
-        PortInUse: Another program listens on the port.
-    """
-    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
-        raise InvalidInput(f"--port: {port!r} is not a port number (0-65535)")
-    # Port 0 is probed too: it checks that the host is an address of this machine (viser
-    # would otherwise retry forever).
-    try:
-        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
-    except socket.gaierror as exc:
-        raise InvalidInput(f"--host: cannot resolve '{host}': {exc.strerror}") from None
-    family, _, _, _, address = infos[0]
-    with socket.socket(family, socket.SOCK_STREAM) as probe:
-        # Like the server itself: a port left in TIME_WAIT by a previous run is free.
-        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            probe.bind(address)
-        except OSError as exc:
-            if exc.errno == errno.EADDRINUSE:
-                raise PortInUse(
-                    f"--port: port {port} on {host} is already in use; stop the program "
-                    "using it or give another --port"
-                ) from None
-            raise InvalidInput(
-                f"--host: cannot listen on {host}:{port}: {exc.strerror or exc}"
-            ) from None
 
 
 class ViewerApp:
@@ -171,6 +77,8 @@ class ViewerApp:
         note: Where a shown (not solved) posture comes from, ``""`` otherwise.
         scores: The RULA/REBA/OWAS scores of ``q`` (``score_all``), or a ``not scored``
             message.
+        controls: The GUI (:class:`~posture.viewer.controls.Controls`).
+        panels: The panel handles by name (``controls.panels``).
         study: The :class:`~posture.viewer.study_view.StudyView`, when one is shown.
         motion: The :class:`~posture.viewer.motion_view.MotionView`, when one is shown.
     """
@@ -184,30 +92,14 @@ class ViewerApp:
         method: str | None = None,
         solve: bool = True,
     ):
-        try:
-            import viser
-        except ImportError:
-            raise ViewerNotAvailable(
-                "the viewer needs viser; install it with: pip install 'posture[viewer]'"
-            ) from None
+        require_viser()
         if method is not None and method not in METHODS:
             raise InvalidInput(f"method: '{method}' is not one of {', '.join(METHODS)}")
-        check_bind(host, port)
-        with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: we print the URL
-            server = viser.ViserServer(
-                host=host, port=port, label=f"posture: {task.name or 'task'}", verbose=False
-            )
-        if port and server.get_port() != port:
-            server.stop()
-            raise PortInUse(f"--port: port {port} on {host} is already in use; give another")
+        server = open_server(host, port, f"posture: {task.name or 'task'}")
         self.server = server
         self.host = host
         self._lock = threading.RLock()
-        self._cond = threading.Condition()
-        self._pending: dict[int, tuple[np.ndarray | None, np.ndarray | None, bool]] = {}
-        self._dragging: set[int] = set()
-        self._stopped = False
-        self._tls = threading.local()  # per thread: "setting GUI values, skip callbacks"
+        self._drags = DragQueue()
         self._solve_times: deque[float] = deque(maxlen=240)
         self._last_panels = 0.0
         self._initial_task = task
@@ -223,10 +115,9 @@ class ViewerApp:
         self.visual: HumanVisual | None = None
         self.goal_visuals: list[GoalVisual] = []
         self.obstacle_visual: ObstacleVisual | None = None
+        self.controls: Controls | None = None
         self.panels: dict[str, Any] = {}
-        self._weight_sliders: list[Any] = []
         self._fk: Any = None
-        self._busy = False
         self._same_joints = True
         self._link_set: Any = None
         self.study: Any = None
@@ -235,13 +126,13 @@ class ViewerApp:
         try:
             with self._lock:
                 self._build_scene()
-                self._build_gui()
+                self.controls = Controls(self)
+                self.panels = self.controls.panels
                 if solve:
                     self._solve()
                 self._render(panels=True)
         except BaseException:
-            with contextlib.redirect_stdout(io.StringIO()):
-                server.stop()
+            stop_server(server)
             raise
         self._worker = threading.Thread(target=self._loop, name="posture-viewer", daemon=True)
         self._worker.start()
@@ -331,10 +222,10 @@ class ViewerApp:
             handle = event.target
             phase = getattr(event, "phase", "update")
             if phase == "start":
-                self._dragging.add(index)
+                self._drags.dragging.add(index)
             final = phase == "end"
             if final:
-                self._dragging.discard(index)
+                self._drags.dragging.discard(index)
             self.request_goal_pose(
                 index, np.array(handle.position), rotation_from_wxyz(handle.wxyz), final
             )
@@ -356,7 +247,7 @@ class ViewerApp:
                 visual.update(goal, pos, rot, bool(detail["reached"]))
                 # An orientation goal's control rides on the end effector, except while
                 # the user holds it.
-                if goal.kind == "orientation" and visual.index not in self._dragging:
+                if goal.kind == "orientation" and visual.index not in self._drags.dragging:
                     visual.control.position = pos
             if self.obstacle_visual is not None:
                 close = clearances(self.task, q, self._link_set)
@@ -365,254 +256,25 @@ class ViewerApp:
         if panels:
             self._update_panels()
 
-    # GUI ---------------------------------------------------------------------------------
-
-    def _build_gui(self) -> None:
-        from posture.anthropometry import preset_names
-        from posture.humans import catalogue
-
-        gui = self.server.gui
-        task = self.task
-        with gui.add_folder("Posture"):
-            self.panels["status"] = gui.add_markdown("")
-            self._method = gui.add_dropdown("Method", METHODS, initial_value=self.method)
-            self._method.on_update(self._guarded(lambda _: self.set_method(self._method.value)))
-            reset = gui.add_button("Reset", icon=None)
-            reset.on_click(self._guarded(lambda _: self.reset()))
-            export = gui.add_button("Export posture (JSON)")
-            export.on_click(self._guarded(self._on_export))
-            shot = gui.add_button("Screenshot (PNG)")
-            shot.on_click(self._guarded(self._on_screenshot))
-        with gui.add_folder("Cost weights"):
-            self._weight_sliders = []
-            for i, term in enumerate(task.costs):
-                w = float(term.weight)
-                top = max(10.0, 4.0 * w)
-                slider = gui.add_slider(
-                    f"{i}: {term.kind}", min=0.0, max=top, step=top / 1000.0, initial_value=w
-                )
-                slider.on_update(self._weight_callback(i, slider))
-                self._weight_sliders.append(slider)
-            if not task.costs:
-                gui.add_markdown("*The task has no cost terms.*")
-        with gui.add_folder("Cost terms"):
-            self.panels["costs"] = gui.add_markdown("")
-        with gui.add_folder("Goals"):
-            self.panels["goals"] = gui.add_markdown("")
-        with gui.add_folder("Ergonomics"):
-            self.panels["ergonomics"] = gui.add_markdown("")
-        with gui.add_folder("Human", expand_by_default=False):
-            names = list(catalogue())
-            current = self.task.human.name
-            if current not in names:
-                names.insert(0, current)
-            body = self.task.human.body
-            self._model = gui.add_dropdown("Model", tuple(names), initial_value=current)
-            self._preset = gui.add_dropdown(
-                "Preset", (_CUSTOM, *preset_names()), initial_value=_CUSTOM
-            )
-            self._stature = gui.add_slider(
-                "Stature [m]",
-                min=1.30,
-                max=2.10,
-                step=0.005,
-                initial_value=float(np.clip(getattr(body, "stature", 1.75), 1.30, 2.10)),
-            )
-            self._mass = gui.add_slider(
-                "Mass [kg]",
-                min=35.0,
-                max=150.0,
-                step=0.5,
-                initial_value=float(np.clip(getattr(body, "mass", 75.0), 35.0, 150.0)),
-            )
-            self._sex = gui.add_dropdown(
-                "Sex", ("male", "female"), initial_value=getattr(body, "sex", "male") or "male"
-            )
-            self._preset.on_update(self._guarded(self._on_preset))
-            apply = gui.add_button("Apply human")
-            apply.on_click(self._guarded(self._on_apply_human))
-        with gui.add_folder("Joints", expand_by_default=False):
-            self.panels["joints"] = gui.add_html("")
-
-    def _guarded(self, fn: Any) -> Any:
-        """A GUI callback that ignores programmatic updates and reports errors in the panel."""
-
-        def callback(event: Any) -> None:
-            if getattr(self._tls, "syncing", False):
-                return
-            try:
-                fn(event)
-            except PostureError as exc:
-                with self._lock:
-                    self.message = str(exc)
-                    self._update_panels()
-
-        return callback
-
-    def _weight_callback(self, index: int, slider: Any) -> Any:
-        return self._guarded(lambda _: self.set_cost_weight(index, float(slider.value)))
-
-    @contextlib.contextmanager
-    def _sync(self) -> Any:
-        """Set GUI values without running their callbacks (viser runs them in this thread)."""
-        previous = getattr(self._tls, "syncing", False)
-        self._tls.syncing = True
-        try:
-            yield
-        finally:
-            self._tls.syncing = previous
-
-    def _on_preset(self, _: Any) -> None:
-        from posture.anthropometry import preset
-
-        name = self._preset.value
-        if name == _CUSTOM:
-            return
-        body = preset(name)
-        with self._sync():
-            self._stature.value = float(np.clip(body.stature, 1.30, 2.10))
-            self._mass.value = float(np.clip(body.mass, 35.0, 150.0))
-            self._sex.value = body.sex
-
-    def _on_apply_human(self, _: Any) -> None:
-        name = self._preset.value
-        if name != _CUSTOM:
-            self.set_human(self._model.value, preset=name)
-        else:
-            self.set_human(
-                self._model.value,
-                stature=float(self._stature.value),
-                mass=float(self._mass.value),
-                sex=str(self._sex.value),
-            )
-
-    def _on_export(self, event: Any) -> None:
-        payload = json.dumps(self.export(), indent=2).encode()
-        name = f"{self.task.name or 'posture'}-posture.json"
-        if event.client is not None:
-            event.client.send_file_download(name, payload)
-
-    def _on_screenshot(self, event: Any) -> None:
-        png = self.screenshot(event.client)
-        event.client.send_file_download(f"{self.task.name or 'posture'}.png", png)
-
     # Panels ------------------------------------------------------------------------------
 
     def _update_panels(self) -> None:
         self._last_panels = time.perf_counter()
         ev = self.evaluation
-        self.scores = self._scores()
-        self.panels["status"].content = self._status_text()
-        self.panels["costs"].content = self._costs_text(ev)
-        self.panels["goals"].content = self._goals_text(ev)
-        self.panels["ergonomics"].content = self._ergonomics_text()
-        self.panels["joints"].content = self._joints_html()
-
-    def _status_text(self) -> str:
-        human = self.task.human
-        body = human.body
-        who = human.name
-        if body is not None:
-            who += f" ({body.sex}, {body.stature:.3f} m, {body.mass:.1f} kg)"
-        lines = [f"**{self.task.name or 'task'}** on {who}"]
-        reached = "**reached**" if self.evaluation.reached else "**not reached**"
-        if self.result is not None:
-            r = self.result
-            lines.append(
-                f"{r.method}: {r.status}, {r.iterations} iterations, "
-                f"{r.time_s * 1000:.1f} ms; goals {reached}"
-            )
-        else:
-            lines.append(f"shown posture (not solved): goals {reached}")
-        rate = self.solve_rate()
-        if rate > 0.0:
-            lines.append(f"re-solve rate while dragging: {rate:.0f} Hz")
-        if self.note:
-            lines.append(self.note)
-        if self.message:
-            lines.append(f"**error:** {self.message}")
-        return "  \n".join(lines)
-
-    def _costs_text(self, ev: Evaluation) -> str:
-        if not self.task.bound_costs:
-            return "*no cost terms*"
-        rows = ["| term | value | weight | weighted |", "|---|---:|---:|---:|"]
-        # bound_costs: the task's terms, then the obstacles' FIRAS potential if any.
-        for (key, value), term in zip(ev.terms.items(), self.task.bound_costs, strict=True):
-            w = float(term.weight)
-            rows.append(f"| {key} | {value:.4g} | {w:.3g} | {w * value:.4g} |")
-        rows.append(f"| **weighted cost** | | | **{ev.cost:.4g}** |")
-        rows.append(f"| objective | | | {ev.objective:.4g} |")
-        return "\n".join(rows)
-
-    def _goals_text(self, ev: Evaluation) -> str:
-        if not self.task.goals:
-            return "*no goals*"
-        rows = ["| # | goal | error | tolerance | reached |", "|---|---|---:|---:|:---:|"]
-        for i, d in enumerate(ev.goal_details):
-            err = ", ".join(_fmt_error(k, v) for k, v in d["errors"].items())
-            tol = ", ".join(_fmt_error(k, v) for k, v in d["tolerances"].items())
-            kind = "hard" if d["hard"] else "soft"
-            mark = "yes" if d["reached"] else "**no**"
-            rows.append(f"| {i} | {d['label']} ({kind}) | {err} | {tol} | {mark} |")
-        rows.append(f"\nall goals reached: **{'yes' if ev.reached else 'no'}**")
-        if ev.clearances:
-            parts = [f"{name} {1000.0 * d:.1f} mm" for name, d in ev.clearances.items()]
-            clear = "clear" if ev.clear else "**not clear**"
-            rows.append(f"  \nhard obstacles ({clear}): " + ", ".join(parts))
-        return "\n".join(rows)
-
-    def _scores(self) -> dict[str, Any]:
-        from posture.ergonomics import score_all, task_load_kg
-
-        try:
-            return score_all(self.task.human, self.q, load_kg=task_load_kg(self.task))
-        except PostureError as exc:  # a model without a body-segment mapping
-            return {"ergonomics": f"not scored: {exc}"}
-
-    def _ergonomics_text(self) -> str:
-        s = self.scores
-        if "rula" not in s:
-            return str(s.get("ergonomics", ""))
-        rula, reba, owas = s["rula"], s["reba"], s["owas"]
-        return "\n".join(
-            [
-                "| method | score | level |",
-                "|---|---:|---|",
-                f"| RULA | {rula.get('grand_score')} | action level {rula.get('action_level')} |",
-                f"| REBA | {reba.get('score')} | {reba.get('risk')} |",
-                f"| OWAS | {owas.get('code')} | action category {owas.get('action_category')} |",
-            ]
+        self.scores = ergonomic_scores(self.task, self.q)
+        self.panels["status"].content = status_text(
+            self.task, ev, self.result, self.solve_rate(), self.note, self.message
         )
+        self.panels["costs"].content = costs_text(self.task, ev)
+        self.panels["goals"].content = goals_text(self.task, ev)
+        self.panels["ergonomics"].content = ergonomics_text(self.scores)
+        self.panels["joints"].content = joints_html(self.task.human, self.q, self.task.active)
 
-    def _joints_html(self) -> str:
-        rows = joint_rows(self.task.human, self.q, self.task.active)
-        near = [r.name for r in rows if r.near_limit]
-        cells = []
-        for r in rows:
-            style = ' style="background:#ffd5cc;font-weight:bold"' if r.near_limit else ""
-            span = r.upper - r.lower
-            share = 100.0 * (r.value - r.lower) / span if span > 0 and np.isfinite(span) else 50.0
-            bar = (
-                '<div style="background:#ddd;width:60px;height:6px;position:relative">'
-                f'<div style="position:absolute;left:{np.clip(share, 0, 100):.0f}%;width:3px;'
-                'height:6px;background:#333"></div></div>'
-            )
-            mark = "" if r.active else " <span style='color:#999'>(fixed)</span>"
-            cells.append(
-                f"<tr{style}><td>{r.name}{mark}</td><td align=right>{_fmt_joint(r, r.value)}"
-                f"</td><td align=right>{_fmt_joint(r, r.lower)}</td><td align=right>"
-                f"{_fmt_joint(r, r.upper)}</td><td>{bar}</td></tr>"
-            )
-        head = (
-            f"<div style='font-size:0.8em'>{len(near)} joint(s) within "
-            f"{NEAR_LIMIT:.0%} of a limit{': ' + ', '.join(near) if near else ''}</div>"
-        )
-        return (
-            f"{head}<table style='font-size:0.75em;border-collapse:collapse' "
-            "data-panel='joints'><tr><th>joint</th><th>value</th><th>lower</th><th>upper</th>"
-            f"<th>range</th></tr>{''.join(cells)}</table>"
-        )
+    def _report(self, message: str) -> None:
+        """Show the error of a GUI action in the status panel."""
+        with self._lock:
+            self.message = message
+            self._update_panels()
 
     def panel_text(self) -> dict[str, str]:
         """The text of each panel (``status``, ``costs``, ``goals``, ``ergonomics``, ``joints``)."""
@@ -706,35 +368,14 @@ class ViewerApp:
         final: bool = False,
     ) -> None:
         """Queue a goal move for the solver thread (a drag event); the latest pose wins."""
-        with self._cond:
-            previous = self._pending.get(index)
-            self._pending[index] = (
-                position,
-                rotation,
-                final or (previous is not None and previous[2]),
-            )
-            self._cond.notify()
+        self._drags.put(index, position, rotation, final)
 
     def wait_idle(self, timeout: float = 10.0) -> bool:
         """Block until queued drag requests are solved; whether that happened in time."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            with self._cond:
-                idle = not self._pending and not getattr(self, "_busy", False)
-            if idle:
-                return True
-            time.sleep(0.005)
-        return False
+        return self._drags.wait_idle(timeout)
 
     def _loop(self) -> None:
-        while True:
-            with self._cond:
-                while not self._pending and not self._stopped:
-                    self._cond.wait(0.5)
-                if self._stopped:
-                    return
-                pending, self._pending = self._pending, {}
-                self._busy = True
+        while (pending := self._drags.take()) is not None:
             try:
                 with self._lock:
                     final = False
@@ -746,8 +387,7 @@ class ViewerApp:
                             self.message = str(exc)
                     self._solve()
                     self._solve_times.append(time.perf_counter())
-                    with self._cond:
-                        more = bool(self._pending)
+                    more = self._drags.has_more()
                     late = time.perf_counter() - self._last_panels > PANEL_PERIOD
                     self._render(panels=final or not more or late)
                     if final:
@@ -759,8 +399,7 @@ class ViewerApp:
                 with self._lock:
                     self.message = f"internal error: {type(exc).__name__}: {exc}"
             finally:
-                with self._cond:
-                    self._busy = False
+                self._drags.done()
 
     def set_method(self, method: str) -> Evaluation:
         """Re-solve (warm) with another solver method.
@@ -772,8 +411,7 @@ class ViewerApp:
             raise InvalidInput(f"method: '{method}' is not one of {', '.join(METHODS)}")
         with self._lock:
             self.method = method
-            with self._sync():
-                self._method.value = method
+            self.controls.show_method(method)
             self._solve()
             self._render(panels=True)
             return self.evaluation
@@ -794,8 +432,7 @@ class ViewerApp:
                 raise InvalidInput(f"weight: must be >= 0, got {weight}")
             costs[index] = dataclasses.replace(costs[index], weight=float(weight))
             self.task = self.task.replace(costs=tuple(costs))
-            with self._sync():
-                self._weight_sliders[index].value = float(weight)
+            self.controls.show_weight(index, float(weight))
             self._solve()
             self._render(panels=True)
             return self.evaluation
@@ -855,14 +492,7 @@ class ViewerApp:
         self.evaluation = task.evaluate(self.q)
         with self.server.atomic():
             self._build_scene()
-        body = human.body
-        with self._sync():
-            if human.name in self._model.options:
-                self._model.value = human.name
-            if body is not None:
-                self._stature.value = float(np.clip(body.stature, 1.30, 2.10))
-                self._mass.value = float(np.clip(body.mass, 35.0, 150.0))
-                self._sex.value = body.sex
+        self.controls.show_human(human)
 
     def show_posture(
         self,
@@ -915,11 +545,7 @@ class ViewerApp:
             if rebuild:
                 with self.server.atomic():
                     self._build_scene()
-            with self._sync():
-                self._method.value = self.method
-                self._preset.value = _CUSTOM
-                for slider, term in zip(self._weight_sliders, self.task.costs, strict=True):
-                    slider.value = float(term.weight)
+            self.controls.show_reset(self.method, self.task.costs)
             pin.framesForwardKinematics(self.task.human.model, self._fk, self.q)
             for visual, goal in zip(self.goal_visuals, self.task.goals, strict=True):
                 visual.place_control(goal, self._frame_pose(goal.frame)[0])
@@ -939,42 +565,9 @@ class ViewerApp:
         scores.
         """
         with self._lock:
-            ev = self.evaluation
-            human = self.task.human
-            body = human.body
-            payload: dict[str, Any] = {
-                "format": "posture.viewer/1",
-                "task": self.task.name,
-                "human": {
-                    "name": human.name,
-                    "body": None
-                    if body is None
-                    else {"stature": body.stature, "mass": body.mass, "sex": body.sex},
-                },
-                "method": self.method,
-                "joint_names": list(human.joint_names),
-                "q": [float(v) for v in self.q],
-                "reached": bool(ev.reached),
-                "goal_errors": [float(e) for e in ev.goal_errors],
-                "cost": float(ev.cost),
-                "objective": float(ev.objective),
-                "terms": {k: float(v) for k, v in ev.terms.items()},
-                "limits_held": bool(ev.limits_held),
-                "goals": [_jsonable(d) for d in ev.goal_details],
-                "goal_specs": [_goal_spec(g) for g in self.task.goals],
-                "solver": None
-                if self.result is None
-                else {
-                    "status": self.result.status,
-                    "iterations": int(self.result.iterations),
-                    "time_s": float(self.result.time_s),
-                },
-                "near_limits": [
-                    r.name for r in joint_rows(human, self.q, self.task.active) if r.near_limit
-                ],
-            }
-            payload.update(_jsonable(self.scores))
-            return payload
+            return export_payload(
+                self.task, self.method, self.q, self.evaluation, self.result, self.scores
+            )
 
     def screenshot(self, client: Any = None, height: int = 720, width: int = 1280) -> bytes:
         """A PNG of what a connected browser renders (the first one when not given).
@@ -997,60 +590,18 @@ class ViewerApp:
     def wait(self) -> None:
         """Serve until Ctrl-C (KeyboardInterrupt propagates after the server stops)."""
         try:
-            while not self._stopped:
+            while not self._drags.stopped:
                 time.sleep(0.2)
         finally:
             self.stop()
 
     def stop(self) -> None:
         """Stop the solver thread and the server."""
-        with self._cond:
-            if self._stopped:
-                return
-            self._stopped = True
-            self._cond.notify_all()
-        with contextlib.redirect_stdout(io.StringIO()):
-            self.server.stop()
+        if self._drags.stop():
+            stop_server(self.server)
 
     def __enter__(self) -> ViewerApp:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
-
-
-def _fmt_error(key: str, value: float) -> str:
-    if key == "angle":
-        return f"{np.degrees(value):.2f} deg"
-    return f"{value * 1000.0:.2f} mm"
-
-
-def _fmt_joint(row: JointRow, value: float) -> str:
-    if not np.isfinite(value):
-        return "inf" if value > 0 else "-inf"
-    if row.prismatic:
-        return f"{value * 1000.0:.0f} mm"
-    return f"{np.degrees(value):.1f}&deg;"
-
-
-def _goal_spec(goal: Any) -> dict[str, Any]:
-    spec: dict[str, Any] = {"kind": goal.kind, "frame": goal.frame}
-    for field in dataclasses.fields(goal):
-        if field.name in ("kind", "frame") or not field.init:
-            continue
-        spec[field.name] = _jsonable(getattr(goal, field.name))
-    return spec
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    return value

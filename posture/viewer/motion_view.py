@@ -21,7 +21,8 @@ import numpy as np
 
 from posture.exceptions import InvalidInput, PostureError
 from posture.task import Task
-from posture.viewer.scene import REACHED, ObstacleVisual
+from posture.viewer.goal_visual import REACHED
+from posture.viewer.obstacle_visual import ObstacleVisual
 
 #: Playback frame rate [Hz].
 PLAYBACK_RATE = 30.0

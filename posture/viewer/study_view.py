@@ -25,7 +25,7 @@ import numpy as np
 from posture.exceptions import InvalidInput, PostureError
 from posture.humans import Human, load_human
 from posture.task import Task
-from posture.viewer.scene import sphere_mesh
+from posture.viewer.meshes import sphere_mesh
 
 #: Colour of unreached targets (RGB).
 UNREACHED = (230, 0, 230)

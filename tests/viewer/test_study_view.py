@@ -1,0 +1,74 @@
+"""The study view: colours, comfort zone, picking a target."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import posture
+from posture.exceptions import InvalidInput
+from posture.viewer.commands import build_viewer
+from posture.viewer.human_visual import MeshHumanVisual
+from posture.viewer.study_view import colour_ramp, load_study_data, rank_fraction
+
+
+def test_study_view_draws_colours_and_selects(study_file):
+    app = build_viewer(port=0, study=str(study_file))
+    try:
+        view = app.study
+        rows = load_study_data(study_file).rows
+        assert len(rows) == 24 and len(view.data.groups) == 2
+        assert view.group == ("female_p5", "projection")  # groups in sorted order
+        assert len(view.reached_rows) + len(view.unreached_rows) == 12
+        assert len(view.unreached_rows) >= 1 and view.unreached.visible
+        reached_xyz = np.array([[r["x"], r["y"], r["z"]] for r in view.reached_rows])
+        np.testing.assert_allclose(view.points.batched_positions, reached_xyz, atol=1e-6)
+        assert view.column == "discomfort"
+        # Comfort zone: the threshold splits the reached targets; those above are grey.
+        values = view.values()
+        view.set_threshold(float(np.median(values)))
+        zone = view.comfortable()
+        np.testing.assert_array_equal(zone, values <= np.median(values))
+        colours = view.colours()
+        assert np.all(colours[~zone] == 175)
+        low, high = int(np.argmin(values)), int(np.argmax(values[zone] if zone.any() else values))
+        assert colours[low][0] < colours[np.flatnonzero(zone)[high]][0]  # redder when worse
+        assert f"{int(zone.sum())} targets" in view.summary.content
+        # Clicking a target shows its stored posture, with the swept goal on the target.
+        row = view.reached_rows[2]
+        event = SimpleNamespace(instance_index=2, ray_origin=(0, 0, 0), ray_direction=(1, 0, 0))
+        assert view._pick(view.reached_rows, event) is row
+        origin = np.array([row["x"], row["y"], row["z"]]) + [2.0, 0.0, 0.0]
+        by_ray = SimpleNamespace(instance_index=None, ray_origin=origin, ray_direction=(-1, 0, 0))
+        assert view._pick(view.reached_rows, by_ray) is row
+        view.select(row["idx"])
+        np.testing.assert_allclose(app.q, row["q"])
+        np.testing.assert_allclose(app.task.goals[0].target, [row["x"], row["y"], row["z"]])
+        assert app.evaluation.reached
+        assert f"study target {row['idx']}" in app.panel_text()["status"]
+        miss = view.unreached_rows[0]
+        view.select(miss["idx"])
+        assert not app.evaluation.reached and "not reached" in view.info.content
+        with pytest.raises(InvalidInput, match="not in"):
+            view.select(999)
+        # Each row is shown on its own body: the other group rebuilds the human.
+        view.set_group("male_p50 / projection")
+        row = view.reached_rows[0]
+        view.select(row["idx"])
+        assert app.human.body == posture.anthropometry.preset("male_p50")
+        assert isinstance(app.visual, MeshHumanVisual)
+        np.testing.assert_allclose(
+            app.human.frame_position(app.q, "right_grip"), [row["x"], row["y"], row["z"]], atol=2e-4
+        )
+        with pytest.raises(InvalidInput, match="valid"):
+            view.set_group("nobody / projection")
+    finally:
+        app.stop()
+
+
+def test_colour_ramp_and_ranks():
+    ramp = colour_ramp(np.array([0.0, 0.5, 1.0]), 0.0, 1.0)
+    np.testing.assert_array_equal(ramp, [[40, 170, 80], [240, 200, 40], [220, 50, 40]])
+    np.testing.assert_allclose(rank_fraction(np.array([5.0, 1.0, 100.0])), [0.5, 0.0, 1.0])
