@@ -1,0 +1,78 @@
+"""The ``posture`` command line.
+
+Exit status: 0 on success, 2 on bad input (a one-line message naming the problem), 1 on an
+internal error. Set ``POSTURE_DEBUG=1`` to see tracebacks. One module per command group:
+:mod:`~posture.cli.solve` (solve, evaluate), :mod:`~posture.cli.catalogue` (humans, tasks),
+:mod:`~posture.cli.motion`; ``view``, ``study`` and ``report`` come from
+:mod:`posture.viewer.commands` and :mod:`posture.study.commands`.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import typer
+
+from posture.cli import catalogue, motion, solve
+from posture.cli.errors import CliExit, one_line_errors
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Predict and evaluate the postures people adopt for a task.",
+    pretty_exceptions_enable=False,
+)
+app.command()(solve.solve)
+app.command()(solve.evaluate)
+app.command()(catalogue.humans)
+app.command()(catalogue.tasks)
+app.command()(motion.motion)
+
+
+def _register_optional_commands() -> None:
+    from posture.study.commands import report_command, study_command
+    from posture.viewer.commands import view_command
+
+    app.command("view", help="Inspect and steer postures live in the browser (viser).")(
+        one_line_errors(view_command)
+    )
+
+    app.command("study", help="Run a reach study (a target grid, populations, methods).")(
+        one_line_errors(study_command)
+    )
+    app.command("report", help="Plots, summaries and exports of a study's results.")(
+        one_line_errors(report_command)
+    )
+
+
+_register_optional_commands()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit status."""
+    try:
+        code = app(args=argv, standalone_mode=False)
+        # With standalone_mode=False typer returns (not raises) the code of an Exit or of
+        # an interrupted command (130).
+        if isinstance(code, int) and not isinstance(code, bool) and code:
+            if code == 130:
+                sys.stderr.write("interrupted\n")
+            return code
+    except CliExit as exc:
+        sys.stderr.write(f"error: {exc.message}\n")
+        return exc.code
+    except typer.Exit as exc:
+        return int(exc.exit_code or 0)
+    except (typer.Abort, KeyboardInterrupt):
+        sys.stderr.write("interrupted\n")
+        return 130
+    except Exception as exc:  # noqa: BLE001 - usage errors and internal failures
+        if isinstance(exc, typer.exceptions.TyperException) and hasattr(exc, "format_message"):
+            sys.stderr.write(f"error: {exc.format_message()}\n")
+            return 2
+        if os.environ.get("POSTURE_DEBUG"):
+            raise
+        sys.stderr.write(f"internal error: {type(exc).__name__}: {exc}\n")
+        return 1
+    return 0

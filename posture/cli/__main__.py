@@ -1,0 +1,7 @@
+"""``python -m posture.cli``: the ``posture`` command line."""
+
+import sys
+
+from posture.cli import main
+
+sys.exit(main())

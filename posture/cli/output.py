@@ -1,0 +1,91 @@
+"""What the command line prints: summary tables (rich) and JSON.
+
+Goal errors are printed in mm and degrees, joint angles in degrees. Without a terminal the
+console is 110 columns wide.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+console = Console(width=None if sys.stdout.isatty() else 110)
+
+
+def emit_json(payload: dict[str, Any], target: str) -> None:
+    """Write ``payload`` as indented JSON to the file ``target``, or to stdout for ``-``."""
+    text = json.dumps(payload, indent=2)
+    if target == "-":
+        sys.stdout.write(text + "\n")
+    else:
+        Path(target).write_text(text + "\n")
+
+
+def summary(task: Any, result_or_eval: Any, title: str) -> None:
+    """Print goals (mm / deg), cost terms, reach status and joint angles (deg)."""
+    human = task.human
+    console.print(f"[bold]{title}[/bold]  human: {human.name}  ({human.nq} joints)")
+    goals = Table(title="Goals", show_edge=False)
+    for col in ("#", "goal", "frame", "type", "error", "tolerance", "reached"):
+        goals.add_column(col)
+    for i, d in enumerate(result_or_eval.goal_details):
+        errs = ", ".join(_fmt_error(k, v) for k, v in d["errors"].items())
+        tols = ", ".join(_fmt_error(k, v) for k, v in d["tolerances"].items())
+        goals.add_row(
+            str(i),
+            d["kind"],
+            d["frame"],
+            "hard" if d["hard"] else "soft",
+            errs,
+            tols,
+            "[green]yes[/green]" if d["reached"] else "[red]no[/red]",
+        )
+    if result_or_eval.goal_details:
+        console.print(goals)
+    terms = Table(title="Cost terms", show_edge=False)
+    terms.add_column("term")
+    terms.add_column("value", justify="right")
+    for key, value in result_or_eval.terms.items():
+        terms.add_row(key, f"{value:.4f}")
+    terms.add_row("[bold]weighted cost[/bold]", f"{result_or_eval.cost:.4f}")
+    console.print(terms)
+    joints = Table(title="Joint angles (moving joints)", show_edge=False)
+    for col in ("joint", "angle \\[deg]", "lower \\[deg]", "upper \\[deg]"):
+        joints.add_column(col, justify="right" if col != "joint" else "left")
+    for i in task.active:
+        joints.add_row(
+            human.joint_names[i],
+            f"{np.degrees(result_or_eval.q[i]):8.2f}",
+            f"{np.degrees(human.lower[i]):7.1f}",
+            f"{np.degrees(human.upper[i]):7.1f}",
+        )
+    console.print(joints)
+    reached = "[green]yes[/green]" if result_or_eval.reached else "[red]no[/red]"
+    console.print(f"reached: {reached}")
+
+
+def _fmt_error(key: str, value: float) -> str:
+    if key == "angle":
+        return f"{np.degrees(value):.3f} deg"
+    return f"{value * 1000.0:.3f} mm"
+
+
+def ergonomics_summary(scores: dict[str, Any]) -> None:
+    """Print the RULA/REBA/OWAS table of ``score_all``'s scores (or why there are none)."""
+    if "rula" not in scores:
+        console.print(str(scores.get("ergonomics", "")))
+        return
+    table = Table(title="Ergonomic scores", show_edge=False)
+    for col in ("method", "score", "level"):
+        table.add_column(col)
+    rula, reba, owas = scores["rula"], scores["reba"], scores["owas"]
+    table.add_row("RULA", str(rula.get("grand_score")), f"action level {rula.get('action_level')}")
+    table.add_row("REBA", str(reba.get("score")), str(reba.get("risk")))
+    table.add_row("OWAS", str(owas.get("code")), f"action category {owas.get('action_category')}")
+    console.print(table)

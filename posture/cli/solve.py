@@ -1,0 +1,109 @@
+"""``posture solve`` and ``posture evaluate``: predict a task's posture, or score a given one."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from posture.cli.errors import fail
+from posture.cli.output import console, emit_json, ergonomics_summary, summary
+from posture.exceptions import InvalidInput, PostureError
+
+
+def solve(
+    task: Annotated[str, typer.Argument(help="Task file, or a catalogue task name.")],
+    method: Annotated[
+        str | None,
+        typer.Option(help="Solver method: projection (default), ipopt, slsqp, lbfgsb."),
+    ] = None,
+    strategy: Annotated[
+        str | None,
+        typer.Option(
+            help="projection: local, multistart, sections; "
+            "ipopt: constrained, weighted, feasibility_first, nested."
+        ),
+    ] = None,
+    json_out: Annotated[
+        str | None,
+        typer.Option("--json", help="Write the result as JSON to PATH, or - ."),
+    ] = None,
+) -> None:
+    """Predict the posture of a task and print (or write) the result."""
+    from posture import solve as solve_task
+    from posture.task import Task
+
+    try:
+        spec = Task.from_toml(task)
+        extra = {} if strategy is None else {"strategy": strategy}
+        result = solve_task(spec, method=method, **extra)
+    except PostureError as exc:
+        fail(exc)
+    if json_out is not None:
+        emit_json(result.to_dict(), json_out)
+        if json_out == "-":
+            return
+    summary(spec, result, f"{spec.name}: {result.method}, {result.status}")
+    console.print(f"iterations: {result.iterations}   time: {result.time_s * 1000:.1f} ms")
+
+
+def evaluate(
+    task: Annotated[str, typer.Argument(help="Task file, or a catalogue task name.")],
+    q: Annotated[
+        str | None,
+        typer.Option(help="Posture: comma-separated values in joint order [rad]."),
+    ] = None,
+    degrees: Annotated[bool, typer.Option(help="--q is in degrees.")] = False,
+    json_out: Annotated[
+        str | None,
+        typer.Option("--json", help="Write the evaluation as JSON to PATH, or - ."),
+    ] = None,
+) -> None:
+    """Evaluate cost terms and goal errors of a given (e.g. measured) posture."""
+    from posture.task import Task
+
+    try:
+        spec = Task.from_toml(task)
+        values: Any = "neutral" if q is None else _parse_q(q)
+        if degrees and not isinstance(values, str):
+            values = np.radians(values)
+        ev = spec.evaluate(values)
+    except PostureError as exc:
+        fail(exc)
+    payload = {
+        "joint_names": list(spec.human.joint_names),
+        "q": [float(v) for v in ev.q],
+        "reached": ev.reached,
+        "goal_errors": list(ev.goal_errors),
+        "cost": ev.cost,
+        "objective": ev.objective,
+        "terms": ev.terms,
+        "limits_held": ev.limits_held,
+        "goals": [
+            {**d, "errors": dict(d["errors"]), "tolerances": dict(d["tolerances"])}
+            for d in ev.goal_details
+        ],
+    }
+    try:
+        from posture.ergonomics import score_all, task_load_kg
+
+        scores = score_all(spec.human, ev.q, load_kg=task_load_kg(spec))
+    except PostureError as exc:  # a model without a body-segment mapping
+        scores = {"ergonomics": f"not scored: {exc}"}
+    payload.update(scores)
+    if json_out is not None:
+        emit_json(payload, json_out)
+        if json_out == "-":
+            return
+    summary(spec, ev, f"{spec.name}: evaluation")
+    ergonomics_summary(scores)
+    if not ev.limits_held:
+        console.print("[yellow]warning: the posture is outside the joint limits[/yellow]")
+
+
+def _parse_q(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.replace(" ", "").split(",") if v != ""]
+    except ValueError:
+        raise InvalidInput(f"--q: '{text}' is not a comma-separated list of numbers") from None
