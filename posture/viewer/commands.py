@@ -48,7 +48,8 @@ def build_viewer(
     from posture.task import Task
     from posture.viewer.app import ViewerApp
     from posture.viewer.motion_view import MotionView, load_trajectory, motion_task
-    from posture.viewer.study_view import StudyView, load_study_data, study_task
+    from posture.viewer.study_data import load_study_data, study_task
+    from posture.viewer.study_view import StudyView
 
     # Every file is read before the port is taken: a typo costs nothing.
     data = load_study_data(study) if study is not None else None

@@ -1,8 +1,7 @@
 """The study view (``posture view --study results.sqlite``): a reach study in the scene.
 
-The targets of one (human, method) pair of a study's results store
-(:mod:`posture.study.store`: table ``results`` with ``human, method, idx, x, y, z, reached,
-distance, cost, q, ...`` and one column per cost term) are drawn as small spheres at their
+The targets of one (human, method) pair of a study's results
+(:class:`~posture.viewer.study_data.StudyData`) are drawn as small spheres at their
 grid positions, coloured green -> yellow -> red by their rank in discomfort (the
 ``discomfort`` term column when the study has it, else the weighted ``cost``; another column
 can be chosen).
@@ -16,101 +15,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from posture.exceptions import InvalidInput, PostureError
 from posture.humans import Human, load_human
-from posture.task import Task
 from posture.viewer.meshes import sphere_mesh
+from posture.viewer.study_data import StudyData
 
 #: Colour of unreached targets (RGB).
 UNREACHED = (230, 0, 230)
 #: Colour of reached targets above the comfort threshold.
 UNCOMFORTABLE = (175, 175, 175)
 _RAMP = np.array([[40, 170, 80], [240, 200, 40], [220, 50, 40]], dtype=float)
-
-
-@dataclass(frozen=True)
-class StudyData:
-    """What the viewer reads from a results store.
-
-    Attributes:
-        path: The SQLite file.
-        name: Study name.
-        spec: The resolved study (``study.spec``): ``task`` (a task-file mapping),
-            ``task_source``, ``sweep``, ...
-        humans: Per human label: ``joint_names``, ``model``, ``body``, ``choice``.
-        terms: Cost-term names (columns of ``results``).
-        rows: Every stored row (``q`` decoded), ordered by human, method and index.
-    """
-
-    path: Path
-    name: str
-    spec: Mapping[str, Any]
-    humans: Mapping[str, Any]
-    terms: tuple[str, ...]
-    rows: tuple[dict[str, Any], ...]
-
-    @property
-    def sweep(self) -> int:
-        """Index of the swept goal."""
-        return int(self.spec.get("sweep", 0))
-
-    @property
-    def groups(self) -> tuple[tuple[str, str], ...]:
-        """The (human, method) pairs that have rows."""
-        return tuple(sorted({(r["human"], r["method"]) for r in self.rows}))
-
-    def value_columns(self) -> tuple[str, ...]:
-        """Columns a target can be coloured by: the cost terms, then ``cost``."""
-        present = set(self.rows[0]) if self.rows else set()
-        return tuple(c for c in (*self.terms, "cost") if c in present)
-
-
-def load_study_data(path: str | Path) -> StudyData:
-    """Read a study's results store.
-
-    Raises:
-        InvalidInput: The file does not exist, is not a results store, or holds no rows.
-    """
-    from posture.study.store import ResultStore, term_columns
-
-    file = Path(path)
-    if not file.is_file():
-        raise InvalidInput(f"--study: results file '{path}' does not exist")
-    try:
-        store = ResultStore.open(file)
-    except PostureError as exc:
-        raise InvalidInput(f"--study: {exc}") from None
-    try:
-        record = store.record
-        rows = tuple(store.rows())
-    finally:
-        store.close()
-    if not rows:
-        raise InvalidInput(f"--study: '{path}' holds no results yet (was the study run?)")
-    # The term columns are SQL identifiers made from the term names.
-    terms = tuple(term_columns(record.terms))
-    return StudyData(file, record.name, record.spec, record.humans, terms, rows)
-
-
-def study_task(data: StudyData) -> Task:
-    """The study's base task, rebuilt from the mapping the store keeps.
-
-    Raises:
-        InvalidInput: The store does not say what the task was.
-    """
-    mapping = data.spec.get("task")
-    if not isinstance(mapping, Mapping):
-        raise InvalidInput(
-            f"--study: '{data.path}' does not record its base task; give the task file as TASK"
-        )
-    source = data.spec.get("task_source")
-    return Task.from_dict(mapping, source=source, name=str(data.spec.get("name", data.name)))
 
 
 def colour_ramp(values: np.ndarray, low: float, high: float) -> np.ndarray:
@@ -151,7 +69,7 @@ class StudyView:
 
     Args:
         app: The :class:`posture.viewer.app.ViewerApp`.
-        data: The study (:func:`load_study_data`).
+        data: The study (:func:`~posture.viewer.study_data.load_study_data`).
 
     Raises:
         InvalidInput: The swept goal does not exist in the app's task.

@@ -12,7 +12,7 @@ import pytest
 
 from posture.exceptions import InvalidInput
 from posture.viewer.commands import build_viewer
-from posture.viewer.study_view import load_study_data
+from posture.viewer.study_data import load_study_data
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -11,7 +11,8 @@ import posture
 from posture.exceptions import InvalidInput
 from posture.viewer.commands import build_viewer
 from posture.viewer.human_visual import MeshHumanVisual
-from posture.viewer.study_view import colour_ramp, load_study_data, rank_fraction
+from posture.viewer.study_data import load_study_data
+from posture.viewer.study_view import colour_ramp, rank_fraction
 
 
 def test_study_view_draws_colours_and_selects(study_file):
