@@ -17,6 +17,8 @@ import typer
 from posture.cli import catalogue, motion, solve
 from posture.cli.errors import CliExit, one_line_errors
 
+__all__ = ["app", "main"]
+
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
