@@ -72,16 +72,6 @@ def axis_jacobian(axis: np.ndarray, jacobian: np.ndarray) -> np.ndarray:
     return -skew(axis) @ jacobian[3:]
 
 
-def rotation_with_z(axis: npt.ArrayLike) -> np.ndarray:
-    """A rotation whose z column is ``axis`` (normalised), (3, 3); the x column is arbitrary."""
-    z = np.asarray(axis, dtype=float)
-    z = z / np.linalg.norm(z)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
-
-
 def vector_angle(a: np.ndarray, b: np.ndarray) -> float:
     """Angle between two unit vectors [rad], accurate near 0 and pi."""
     return float(math.atan2(np.linalg.norm(np.cross(a, b)), float(np.dot(a, b))))

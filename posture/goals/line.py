@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from posture.goals.goal import Goal, as_unit_vector, as_vector, example_frame, rotation_with_z
+from posture.geometry import rotation_with_z
+from posture.goals.goal import Goal, as_unit_vector, as_vector, example_frame
 from posture.humans import Kinematics
 from posture.terms import Handle
 from posture.terms.symbolic import require_casadi

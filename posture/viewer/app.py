@@ -33,7 +33,6 @@ from posture.task import METHODS, Evaluation, Task
 from posture.viewer.controls import Controls
 from posture.viewer.drag import DragQueue
 from posture.viewer.export import export_payload
-from posture.viewer.goal_handles import goal_from_gizmo, goal_gizmo
 from posture.viewer.goal_visual import GoalVisual
 from posture.viewer.human_visual import HumanVisual, human_visual
 from posture.viewer.obstacle_visual import ObstacleVisual, clearances, obstacles_of, task_links
@@ -315,9 +314,8 @@ class ViewerApp:
             )
         goal = self.task.goals[index]
         pos, _ = self._frame_pose(goal.frame)
-        gizmo = goal_gizmo(goal, pos)
-        moved = goal_from_gizmo(
-            goal,
+        gizmo = goal.handle(pos)
+        moved = goal.moved(
             position if gizmo.translate else None,
             rotation if gizmo.rotate else None,
         )

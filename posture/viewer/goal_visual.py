@@ -1,7 +1,7 @@
 """A goal in the viewer's scene: its shape by kind, an error line and a transform control.
 
-The control is placed and read through :mod:`posture.viewer.goal_handles`; colours turn
-green when the goal is reached.
+The control is placed and read through the goal's own handle
+(:meth:`posture.goals.Goal.handle`); colours turn green when the goal is reached.
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ from typing import Any
 import numpy as np
 
 from posture.goals import Goal
-from posture.viewer.goal_handles import goal_closest_point, goal_gizmo
 from posture.viewer.rotations import wxyz_from_rotation
 
 #: Colours (RGB 0-255).
@@ -53,7 +52,7 @@ class GoalVisual:
         self.scale = scale
         self._handles: list[Any] = []
         self._reached: bool | None = None
-        gizmo = goal_gizmo(goal, frame_position)
+        gizmo = goal.handle(frame_position)
         self.control = scene.add_transform_controls(
             f"{self.root}/control",
             scale=2.0 * scale,
@@ -129,7 +128,7 @@ class GoalVisual:
     ) -> None:
         """Redraw the goal's shapes, error line and colours for the current posture."""
         self.goal = goal
-        gizmo = goal_gizmo(goal, frame_position)
+        gizmo = goal.handle(frame_position)
         pos, rot = gizmo.position, gizmo.rotation
         wxyz = wxyz_from_rotation(rot)
         color = REACHED if reached else NOT_REACHED
@@ -146,7 +145,7 @@ class GoalVisual:
                 shape.color = color
         if kind == "line" and self._reached != reached:
             self.shapes[0].colors = np.array([[color, color]], dtype=np.uint8)
-        closest = goal_closest_point(goal, frame_position, frame_rotation)
+        closest = goal.closest_point(frame_position, frame_rotation)
         self.error_line.points = np.array([[frame_position, closest]])
         if self.ray is not None:
             axis = frame_rotation @ np.asarray(goal.axis, float)
@@ -159,7 +158,7 @@ class GoalVisual:
     def place_control(self, goal: Goal, frame_position: np.ndarray) -> None:
         """Put the control on ``goal`` (moved from the server, reset) or the end effector."""
         self.goal = goal
-        gizmo = goal_gizmo(goal, frame_position)
+        gizmo = goal.handle(frame_position)
         self.control.position = gizmo.position
         self.control.wxyz = wxyz_from_rotation(gizmo.rotation)
 

@@ -23,9 +23,10 @@ import numpy as np
 import pinocchio as pin
 
 from posture.exceptions import HumanModelError
+from posture.geometry import rotation_with_z
 from posture.humans import Human
 from posture.viewer.meshes import sphere_mesh, unit_cylinder
-from posture.viewer.rotations import rotation_with_z, wxyz_from_rotation
+from posture.viewer.rotations import wxyz_from_rotation
 
 #: Colours (RGB 0-255).
 SKIN = (214, 190, 170)

@@ -22,13 +22,3 @@ def rotation_from_wxyz(wxyz: npt.ArrayLike) -> np.ndarray:
     """Rotation matrix (3, 3) of a viser quaternion [w, x, y, z]."""
     w, x, y, z = (float(v) for v in np.asarray(wxyz, dtype=float).reshape(4))
     return pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
-
-
-def rotation_with_z(axis: npt.ArrayLike) -> np.ndarray:
-    """A rotation whose z column is ``axis`` (normalised), (3, 3); the x column is arbitrary."""
-    z = np.asarray(axis, dtype=float)
-    z = z / np.linalg.norm(z)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])

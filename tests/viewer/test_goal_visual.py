@@ -7,6 +7,7 @@ import pinocchio as pin
 
 import posture
 from posture.costs import DiscomfortCost
+from posture.geometry import rotation_with_z
 from posture.goals import (
     DirectionGoal,
     LineGoal,
@@ -18,7 +19,6 @@ from posture.goals import (
 )
 from posture.task import Task
 from posture.viewer.app import ViewerApp
-from posture.viewer.rotations import rotation_with_z
 
 
 def test_every_goal_kind_is_drawn_and_solved():

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from posture.viewer.rotations import rotation_from_wxyz, rotation_with_z, wxyz_from_rotation
+from posture.geometry import rotation_with_z
+from posture.viewer.rotations import rotation_from_wxyz, wxyz_from_rotation
 
 
 def test_quaternion_conversion_is_viser_wxyz():

@@ -1,4 +1,4 @@
-"""Goal handles: a control at a goal's pose gives the goal back."""
+"""Goal handles (the viewer's controls): a control at a goal's pose gives the goal back."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from posture.geometry import rotation_with_z
 from posture.goals import (
     DirectionGoal,
     LineGoal,
@@ -15,8 +16,6 @@ from posture.goals import (
     PositionGoal,
     RegionGoal,
 )
-from posture.viewer.goal_handles import goal_from_gizmo, goal_gizmo
-from posture.viewer.rotations import rotation_with_z
 
 
 @pytest.mark.parametrize(
@@ -37,14 +36,14 @@ from posture.viewer.rotations import rotation_with_z
 def test_goal_controls_round_trip(goal):
     """A control at the goal's own pose gives the goal back; moving it moves the goal."""
     here = np.array([0.1, -0.2, 0.3])
-    gizmo = goal_gizmo(goal, here)
-    same = goal_from_gizmo(goal, gizmo.position, gizmo.rotation)
-    assert goal_gizmo(same, here).position == pytest.approx(gizmo.position)
-    np.testing.assert_allclose(goal_gizmo(same, here).rotation, gizmo.rotation, atol=1e-12)
+    gizmo = goal.handle(here)
+    same = goal.moved(gizmo.position, gizmo.rotation)
+    assert same.handle(here).position == pytest.approx(gizmo.position)
+    np.testing.assert_allclose(same.handle(here).rotation, gizmo.rotation, atol=1e-12)
     shift = np.array([0.05, -0.02, 0.01])
     turn = pin.rpy.rpyToMatrix(0.1, -0.2, 0.3)
-    moved = goal_from_gizmo(goal, gizmo.position + shift, turn @ gizmo.rotation)
-    after = goal_gizmo(moved, here)
+    moved = goal.moved(gizmo.position + shift, turn @ gizmo.rotation)
+    after = moved.handle(here)
     if gizmo.translate:
         np.testing.assert_allclose(after.position, gizmo.position + shift, atol=1e-12)
     if gizmo.rotate:

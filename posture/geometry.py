@@ -1,0 +1,16 @@
+"""Small geometry helpers shared by goals, obstacles and the viewer."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+
+def rotation_with_z(axis: npt.ArrayLike) -> np.ndarray:
+    """A rotation whose z column is ``axis`` (normalised), (3, 3); the x column is arbitrary."""
+    z = np.asarray(axis, dtype=float)
+    z = z / np.linalg.norm(z)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
