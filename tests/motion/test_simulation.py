@@ -1,8 +1,7 @@
-"""Operational-space reach motion with obstacle avoidance (Khatib 1986)."""
+"""The operational-space reach motion with obstacle avoidance (Khatib 1986)."""
 
 from __future__ import annotations
 
-import functools
 from dataclasses import replace
 
 import numpy as np
@@ -10,14 +9,11 @@ import pinocchio as pin
 import pytest
 
 import posture
-from posture.exceptions import InvalidInput, TaskFileError
+from posture.exceptions import InvalidInput
 from posture.humans import example_robot_data_file, load_human
 from posture.motion import (
     MotionSettings,
     Trajectory,
-    kinetic_energy_matrix,
-    load_motion_task,
-    motion_settings_from_spec,
     simulate_reach,
     simulate_task,
     simulate_task_file,
@@ -26,48 +22,12 @@ from posture.obstacles import (
     Box,
     FunctionPose,
     LinearMotionPose,
-    LinkSet,
     Obstacle,
     Sphere,
     chain_links,
     human_links,
 )
-
-ARM = (
-    "right_shoulder_Z",
-    "right_shoulder_X",
-    "right_shoulder_Y",
-    "right_elbow_Z",
-    "right_elbow_Y",
-    "right_wrist_Z",
-    "right_wrist_X",
-)
-GOAL = np.array([0.45, -0.25, 0.35])
-V_MAX = MotionSettings().v_max
-
-
-@pytest.fixture(scope="module")
-def start(full_body):
-    """Arm hanging, slightly forward, forearm half turned in (mid-range of every joint)."""
-    return full_body.posture(dict(zip(ARM, (0.3, 0.2, 0.0, 0.6, 0.6, 0.0, 0.0), strict=True)))
-
-
-@pytest.fixture(scope="module")
-def free(full_body, start):
-    """The arm's reach without obstacles."""
-    return simulate_reach(full_body, "right_grip", GOAL, q0=start, joints=ARM)
-
-
-def free_clearance(human, motion: Trajectory, obstacle: Obstacle, links) -> float:
-    """Smallest clearance the obstacle-free motion would have had (moving obstacles too)."""
-    link_set = LinkSet(human, links)
-    return min(
-        link_set.clearance(human.kinematics(q), obstacle, t)
-        for q, t in zip(motion.q[::3], motion.times[::3], strict=True)
-    )
-
-
-ARM_LINKS = ("right_upper_arm", "right_forearm", "right_hand")
+from tests.motion import ARM, ARM_LINKS, GOAL, V_MAX, catalogue_motion, free_clearance
 
 
 def test_free_reach_is_straight_and_speed_limited(full_body, free):
@@ -141,29 +101,6 @@ def test_a_joint_the_reach_drives_into_its_limit_holds(full_body):
     elbow = full_body.joint_index("right_elbow_Z")
     assert full_body.upper[elbow] - motion.q[:, elbow].max() < MotionSettings().joint_rho_0
     assert motion.max_speed <= 1.001 * V_MAX
-
-
-def test_kinetic_energy_matrix():
-    rng = np.random.default_rng(3)
-    basis = np.linalg.qr(rng.normal(size=(3, 3)))[0]
-    well = basis @ np.diag([2.0, 1.0, 0.5]) @ basis.T
-    lam, exact = kinetic_energy_matrix(well, max_condition=100.0)
-    assert np.allclose(lam, np.linalg.inv(well)) and np.allclose(exact, lam)
-    # A direction the end effector can hardly move in: damped, not inverted.
-    near = basis @ np.diag([2.0, 1.0, 2e-5]) @ basis.T
-    lam, exact = kinetic_energy_matrix(near, max_condition=100.0)
-    weak = basis[:, 2]
-    assert weak @ lam @ weak == pytest.approx(2e-5 / 0.02**2)
-    assert weak @ exact @ weak == pytest.approx(1.0 / 2e-5)
-    assert np.allclose(lam @ basis[:, 0], 0.5 * basis[:, 0])
-    # Continuous at the threshold l_max / max_condition.
-    at = basis @ np.diag([2.0, 1.0, 0.02]) @ basis.T
-    below = basis @ np.diag([2.0, 1.0, 0.02 * (1 - 1e-9)]) @ basis.T
-    assert np.allclose(kinetic_energy_matrix(at)[0], kinetic_energy_matrix(below)[0])
-    lost = basis @ np.diag([2.0, 1.0, 0.0]) @ basis.T
-    lam, exact = kinetic_energy_matrix(lost)
-    assert np.all(np.isfinite(lam)) and abs(weak @ lam @ weak) < 1e-9
-    assert abs(weak @ exact @ weak) < 1e-9
 
 
 def test_joint_limit_forces_hold_the_limits(full_body, start):
@@ -376,20 +313,6 @@ def test_local_minimum_is_reported(full_body, start):
     assert any("goal not reached" in p for p in motion.check())
 
 
-def test_json_round_trip(free, tmp_path):
-    path = tmp_path / "traj.json"
-    text = free.to_json(path)
-    again = Trajectory.from_json(path)
-    assert Trajectory.from_json(text).status == again.status == "reached"
-    for name in ("times", "q", "velocity", "torques", "end_effector", "speed", "clearance"):
-        assert np.array_equal(getattr(again, name), getattr(free, name))
-    assert again.settings == free.settings
-    assert again.joint_names == free.joint_names and again.active_joints == free.active_joints
-    assert again.limits_held() and again.check() == []
-    with pytest.raises(InvalidInput, match="not a posture motion trajectory"):
-        Trajectory.from_json('{"times": []}')
-
-
 def test_robot_arm(tmp_path):
     """A UR5 (example-robot-data): a straight reach, then one around a ball."""
     robot = load_human(example_robot_data_file("ur_description/urdf/ur5_joint_limited_robot.urdf"))
@@ -426,23 +349,6 @@ def test_robot_arm(tmp_path):
         simulate_reach(robot, "tool0", goal, q0=q0, obstacles=[ball])
 
 
-def test_simulate_task(full_body, start):
-    task = posture.Task(
-        human=full_body,
-        goals=[posture.PositionGoal(frame="right_grip", target=GOAL)],
-        initial=start,
-        active_joints=ARM,
-    )
-    motion = simulate_task(task)
-    assert motion.reached and motion.active_joints == ARM
-    with pytest.raises(InvalidInput, match="needs a position or pose goal"):
-        simulate_task(
-            task.replace(
-                goals=(posture.PlaneGoal(frame="right_grip", point=GOAL, normal=[0, 0, 1]),)
-            )
-        )
-
-
 def test_interrupted_run_keeps_what_was_computed(full_body, start):
     def placement(t: float) -> pin.SE3:
         if t > 0.3:
@@ -456,19 +362,7 @@ def test_interrupted_run_keeps_what_was_computed(full_body, start):
     assert motion.obstacles[0]["note"] == "pose given as a function"
 
 
-def test_settings_and_input_errors(full_body, start):
-    with pytest.raises(InvalidInput, match="v_max: must be > 0"):
-        MotionSettings(v_max=0.0)
-    with pytest.raises(InvalidInput, match="avoidance: 'around' is not one of direct"):
-        MotionSettings(avoidance="around")
-    with pytest.raises(InvalidInput, match="k_v dt > 1"):
-        MotionSettings(k_v=300.0)
-    with pytest.raises(InvalidInput, match="joint_limits: 'soft' is not one of null_space"):
-        MotionSettings(joint_limits="soft")
-    with pytest.raises(InvalidInput, match="obstacle_speed: 'fast' is not one of limited, free"):
-        MotionSettings(obstacle_speed="fast")
-    with pytest.raises(InvalidInput, match="max_condition: must be >= 1"):
-        MotionSettings(max_condition=0.5)
+def test_input_errors(full_body, start):
     with pytest.raises(InvalidInput, match="goal: expected 3 numbers"):
         simulate_reach(full_body, "right_grip", [0.1, 0.2], q0=start, joints=ARM)
     with pytest.raises(InvalidInput, match="none of the moving joints moves frame"):
@@ -481,26 +375,6 @@ def test_settings_and_input_errors(full_body, start):
     inside = Obstacle(primitives=(Sphere(radius=0.05, pose=hand),), name="jar")
     with pytest.raises(InvalidInput, match="q0: link 'right_.*' starts inside obstacle 'jar'"):
         simulate_reach(full_body, "right_grip", GOAL, q0=start, joints=ARM, obstacles=[inside])
-
-
-def test_motion_table():
-    settings = motion_settings_from_spec({"v_max": 0.5, "avoidance": "null_space", "rate": 500})
-    assert settings.v_max == 0.5 and settings.rate == 500.0 and settings.avoidance == "null_space"
-    assert motion_settings_from_spec(None) == MotionSettings()
-    assert MotionSettings().obstacle_speed == "limited"
-    assert motion_settings_from_spec({"obstacle_speed": "free"}).obstacle_speed == "free"
-    with pytest.raises(TaskFileError, match="'slow' is not one of limited, free") as info:
-        motion_settings_from_spec({"obstacle_speed": "slow"}, source="t.toml")
-    assert info.value.field == "motion.obstacle_speed"
-    with pytest.raises(TaskFileError, match="unknown field; valid fields: v_max") as info:
-        motion_settings_from_spec({"speed": 1.0})
-    assert info.value.field == "motion.speed"
-    with pytest.raises(TaskFileError, match="must be > 0") as info:
-        motion_settings_from_spec({"k_p": -1.0}, source="t.toml")
-    assert info.value.field == "motion.k_p" and str(info.value).startswith("t.toml: motion.k_p")
-
-
-# Via points, goal fade, barrier damping and the catalogue's obstacle tasks ---------------------
 
 
 def test_via_points_make_a_polyline(full_body, start):
@@ -553,66 +427,6 @@ def test_goal_inside_a_region_of_influence_needs_the_goal_fade(full_body, start)
     assert faded.max_speed <= 1.001 * V_MAX and faded.limits_held()
 
 
-#: Catalogue obstacle tasks of `posture motion`, with the obstacle that holds the hand when
-#: they run without their [motion] tables (the paper's field, no intermediate goal).
-CATALOGUE = {
-    "reach_past_shelf_edge": "shelf_board",
-    "reach_into_box": "crate",
-    "reach_under_table": "table_top",
-}
-
-
-@functools.cache
-def catalogue_motion(name: str) -> tuple[posture.Task, Trajectory]:
-    """`posture motion NAME`: the catalogue task with its [motion] table (run once)."""
-    return simulate_task_file(name)
-
-
-@pytest.mark.parametrize("name", CATALOGUE)
-def test_catalogue_obstacle_tasks_reach_their_goals(name):
-    """`posture motion TASK` with the task's [motion] table: reached, within every invariant."""
-    task, motion = catalogue_motion(name)
-    settings = motion.settings
-    assert motion.reached, motion.message
-    assert motion.final_error <= settings.goal_tolerance
-    assert motion.duration < 0.6 * settings.duration
-    assert motion.max_speed <= 1.001 * settings.v_max
-    assert motion.limits_held()
-    assert motion.check(speed_tolerance=0.001) == []
-    # Every protected link kept its margin from every obstacle (the task's clearance).
-    for obstacle in task.obstacles:
-        assert motion.min_clearance()[obstacle.name] > obstacle.margin, obstacle.name
-    # The hand went by each intermediate goal.
-    for via in settings.via:
-        near = np.linalg.norm(motion.end_effector - np.array(via), axis=1).min()
-        assert near <= settings.via_tolerance
-    # Locked joints did not move.
-    locked = [i for i, name in enumerate(motion.joint_names) if name not in motion.active_joints]
-    assert np.all(motion.q[:, locked] == motion.q[0, locked])
-
-
-@pytest.mark.parametrize(("name", "holder"), CATALOGUE.items(), ids=CATALOGUE.keys())
-def test_catalogue_obstacle_tasks_stall_quickly_without_their_motion_table(name, holder):
-    """The paper's field alone: a local minimum in front of (or short of) the obstacle.
-
-    Reported within a few simulated seconds, with what holds the hand; these timed out after
-    10 s before, the hand creeping along the obstacle faster than the old stall speed.
-    """
-    _, motion = simulate_task_file(name, settings=MotionSettings())
-    assert motion.status == "local_minimum", motion.message
-    assert motion.duration < 6.0
-    assert motion.final_error > 0.03
-    assert f"held back by obstacle '{holder}'" in motion.message
-    assert "local minimum" in motion.message and "via" in motion.message
-    assert motion.max_speed <= 1.001 * V_MAX and motion.limits_held()
-    assert min(motion.min_clearance().values()) > 0.0
-
-
-def test_look_at_task_is_not_a_reach_motion():
-    with pytest.raises(InvalidInput, match="the task has direction goals only"):
-        simulate_task_file("look_past_panel")
-
-
 def test_speed_limit_holds_under_a_violent_self_motion():
     """Null-space avoidance under the table throws the joints about (5-10 rad/s).
 
@@ -638,30 +452,3 @@ def test_barrier_damping_keeps_the_wrist_from_ringing():
     assert ringing.reached and ringing.limits_held()
     assert np.abs(damped.velocity[:, idx]).max() < 4.0
     assert np.abs(ringing.velocity[:, idx]).max() > 5.0
-
-
-def test_via_and_stall_settings_errors():
-    with pytest.raises(InvalidInput, match="via: point 0: expected 3 numbers"):
-        MotionSettings(via=[[0.1, 0.2]])
-    with pytest.raises(InvalidInput, match="via: expected a list of"):
-        MotionSettings(via="above")
-    with pytest.raises(InvalidInput, match="stall_ratio: must be < 1"):
-        MotionSettings(stall_ratio=1.0)
-    with pytest.raises(InvalidInput, match="goal_fade: must be >= 0"):
-        MotionSettings(goal_fade=-0.1)
-    with pytest.raises(TaskFileError, match="point 1: expected 3 numbers") as info:
-        motion_settings_from_spec({"via": [[0.1, 0.2, 0.3], [0.1]]}, source="t.toml")
-    assert info.value.field == "motion.via"
-
-
-def test_task_file_motion_table(tmp_path):
-    task, settings = load_motion_task("reach_into_box")
-    assert task.name == "reach_into_box" and len(settings.via) == 1 and settings.goal_fade > 0.0
-    path = tmp_path / "t.toml"
-    path.write_text(
-        'human = "full_body"\n[[goals]]\nkind = "position"\nframe = "right_grip"\n'
-        "target = [0.4, -0.2, 0.1]\n[motion]\nvia = [[0.1, 0.2]]\n"
-    )
-    with pytest.raises(TaskFileError, match="point 0: expected 3 numbers") as info:
-        simulate_task_file(path)
-    assert info.value.field == "motion.via" and str(path) in str(info.value)
