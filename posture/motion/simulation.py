@@ -1,4 +1,4 @@
-r"""The reach motion in operational space (Khatib 1986, sections 2-4, 6, 7, 9).
+"""The reach motion in operational space (Khatib 1986, sections 2-4, 6, 7, 9).
 
 The end effector is driven toward its goal as a decoupled unit mass (eq. 6) by the
 velocity-limited servo of eqs. 13-15, xdot_d = k_p / k_v (x_d - x), nu = min(1, V_max /
@@ -78,8 +78,9 @@ def simulate_reach(
             others are locked.
         obstacles: Obstacles (may move); each one's ``margin``, ``rho_0`` and ``links``
             apply, its ``eta`` does not (``settings.eta`` does).
-        links: The capsules (default: the human's links, :func:`human_links`, that the
-            moving joints displace; robots must give theirs, :func:`chain_links`).
+        links: The capsules (default: the human's links that the moving joints displace,
+            :func:`~posture.obstacles.human_links`; robots must give theirs,
+            :func:`~posture.obstacles.chain_links`).
         settings: Gains and limits.
 
     Returns:
@@ -202,6 +203,7 @@ class _Simulation:
         self._contact: _Contact | None = None  # of the last step's posture
 
     def _check_start(self) -> None:
+        """Refuse a start posture with a protected link inside an obstacle."""
         kin = self.human.kinematics(self.q)
         for obstacle, protected in zip(self.obstacles, self.protected, strict=True):
             for found in self.links.distances(kin, obstacle, 0.0, None, protected):
@@ -212,6 +214,10 @@ class _Simulation:
                     )
 
     def _links(self, links: Sequence[Link] | None) -> tuple[LinkSet, tuple[tuple[int, ...], ...]]:
+        """The capsules, and for each obstacle the indices of the links it protects.
+
+        By default the human's links that the moving joints displace.
+        """
         human = self.human
         if not self.obstacles:
             return LinkSet(human, () if links is None else links), ()
@@ -246,6 +252,7 @@ class _Simulation:
     # The servo loop ----------------------------------------------------------------------
 
     def run(self) -> Trajectory:
+        """Integrate the servo loop until the run ends; its status, never an exception."""
         s = self.settings
         dt = s.dt
         nq = self.human.nq

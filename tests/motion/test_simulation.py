@@ -55,9 +55,8 @@ FRONT_GOALS = {"chest height": [0.45, -0.25, 0.35], "waist height": [0.4, -0.2, 
 def test_reach_from_the_hanging_arm_keeps_the_speed_limit(full_body, goal, joints):
     """From full_body's neutral posture a wrist nears its limit on the way (eqs. 27-29).
 
-    Its joint-limit force must not push the hand past V_max (it did, by up to 47 %, when
-    the barrier's accelerations went through the whole mass matrix), and the decoupling
-    over each servo period keeps the integration from adding to the speed.
+    Its joint-limit force must not push the hand past V_max, and the decoupling over each
+    servo period keeps the integration from adding to the speed (docs/design/motion.md).
     """
     neutral = full_body.neutral
     assert full_body.frame_position(neutral, "right_grip")[2] < -0.3  # the arm hangs
@@ -430,8 +429,7 @@ def test_goal_inside_a_region_of_influence_needs_the_goal_fade(full_body, start)
 def test_speed_limit_holds_under_a_violent_self_motion():
     """Null-space avoidance under the table throws the joints about (5-10 rad/s).
 
-    The servo step is recomputed where its predicted end posture misses; with the prediction
-    from the last step alone the hand reached 1.034 V_max.
+    The servo step is recomputed where its predicted end posture misses.
     """
     _, motion = simulate_task_file(
         "reach_under_table", settings=MotionSettings(avoidance="null_space")

@@ -55,8 +55,7 @@ def test_catalogue_obstacle_tasks_reach_their_goals(name):
 def test_catalogue_obstacle_tasks_stall_quickly_without_their_motion_table(name, holder):
     """The paper's field alone: a local minimum in front of (or short of) the obstacle.
 
-    Reported within a few simulated seconds, with what holds the hand; these timed out after
-    10 s before, the hand creeping along the obstacle faster than the old stall speed.
+    Reported within a few simulated seconds, with what holds the hand.
     """
     _, motion = simulate_task_file(name, settings=MotionSettings())
     assert motion.status == "local_minimum", motion.message
