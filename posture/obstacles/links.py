@@ -15,7 +15,7 @@ with lambda and n from :meth:`Primitive.segment_distance` and J_m the Jacobian o
 link's closest point m, the PSP Jacobian of eq. 20.
 
 Human links (:func:`human_links`) follow the de Leva (1996) segments of the model
-(``posture.anthropometry``). The radius of each capsule is that of a solid cylinder of the
+(``posture.humans.anthropometry``). The radius of each capsule is that of a solid cylinder of the
 segment's length and mass at a uniform body density of 1.05 g/cm^3 (1050 kg/m^3):
 r = sqrt(m / (density pi L)). This is a simple rule, not a measured girth: it gives 4.7 cm
 for the upper arm, 3.6 cm for the forearm, 8.6 cm for the thigh and 12-13 cm for the trunk

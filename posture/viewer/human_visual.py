@@ -3,7 +3,7 @@
 The example-robot-data body (``full_body`` and its scaled versions) is drawn with the URDF's
 visual geometry, with posture's fixed root rotation applied to the objects on the root link
 and, for a scaled body, the de Leva length factors of
-:func:`posture.anthropometry.scale_geometry_model`. Models without meshes (``iowa15`` and
+:func:`posture.humans.scaling.scale_geometry_model`. Models without meshes (``iowa15`` and
 other DH tables, plain URDFs) are drawn as capsules between joint centres. Placements are in
 posture's world frame (x forward, y left, z up, metres; ``docs/conventions.md``).
 

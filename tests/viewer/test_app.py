@@ -8,6 +8,7 @@ import pytest
 
 import posture
 from posture.exceptions import InvalidInput
+from posture.humans.anthropometry import preset
 from posture.task import Task
 from posture.viewer.human_visual import CapsuleHumanVisual, MeshHumanVisual
 from posture.viewer.rotations import rotation_from_wxyz
@@ -82,7 +83,7 @@ def test_anthropometry_rescales_the_meshes(full_app):
     app.reset()
     tall_floor = app.visual.lowest_point()
     app.set_human("full_body", preset="female_p5")
-    body = posture.anthropometry.preset("female_p5")
+    body = preset("female_p5")
     assert app.human.body.stature == pytest.approx(body.stature)
     assert "female" in app.panel_text()["status"]
     assert app.evaluation.reached

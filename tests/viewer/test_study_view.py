@@ -7,8 +7,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-import posture
 from posture.exceptions import InvalidInput
+from posture.humans.anthropometry import preset
 from posture.viewer.commands import build_viewer
 from posture.viewer.human_visual import MeshHumanVisual
 from posture.viewer.study_data import load_study_data
@@ -58,7 +58,7 @@ def test_study_view_draws_colours_and_selects(study_file):
         view.set_group("male_p50 / projection")
         row = view.reached_rows[0]
         view.select(row["idx"])
-        assert app.human.body == posture.anthropometry.preset("male_p50")
+        assert app.human.body == preset("male_p50")
         assert isinstance(app.visual, MeshHumanVisual)
         np.testing.assert_allclose(
             app.human.frame_position(app.q, "right_grip"), [row["x"], row["y"], row["z"]], atol=2e-4
