@@ -20,15 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from posture.obstacles.primitives import (
-    Box,
-    Cone,
-    Cylinder,
-    Sphere,
-    kernel_code,
-    kernel_parameters,
-    segment_distance_rows,
-)
+from posture.obstacles import Box, Cone, Cylinder, Sphere
+from posture.obstacles.batch import kernel_code, kernel_parameters, segment_distance_rows
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
 

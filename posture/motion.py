@@ -144,8 +144,9 @@ from posture.costs.joint_limit_barrier import JointLimitBarrier
 from posture.exceptions import InvalidInput, PostureError, TaskFileError
 from posture.goals.goal import as_vector
 from posture.humans import Human, Kinematics
+from posture.obstacles.body_links import default_links
 from posture.obstacles.compound import Obstacle
-from posture.obstacles.links import Link, LinkSet, default_links
+from posture.obstacles.links import Link, LinkSet
 from posture.obstacles.potentials import firas
 
 #: Ways the run can end.

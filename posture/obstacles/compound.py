@@ -22,13 +22,8 @@ import numpy as np
 import numpy.typing as npt
 
 from posture.exceptions import InvalidInput
-from posture.obstacles.primitives import (
-    PointDistance,
-    Primitive,
-    SegmentDistance,
-    StaticPose,
-    as_pose,
-)
+from posture.obstacles.poses import StaticPose, as_pose
+from posture.obstacles.primitive import PointDistance, Primitive, SegmentDistance
 from posture.validation import finite_number
 
 #: Default influence distance rho_0 of eq. 17 [m].
@@ -47,7 +42,7 @@ class Obstacle:
         primitives: The primitives, placed in the obstacle frame by their own poses.
         name: Label used in reports and error messages.
         pose: Placement of the obstacle frame in the world (anything
-            :func:`~posture.obstacles.primitives.as_pose` accepts; default identity).
+            :func:`~posture.obstacles.poses.as_pose` accepts; default identity).
         margin: Clearance the protected links must keep [m], >= 0: the FIRAS potential
             rises to infinity at this distance and the hard constraint is
             distance >= margin.

@@ -37,15 +37,10 @@ from posture.costs.cost import CostTerm
 from posture.costs.discomfort import check_weight, option_number, require_bound
 from posture.exceptions import InvalidInput, PostureError
 from posture.humans import Human, Kinematics
+from posture.obstacles.body_links import default_links
 from posture.obstacles.compound import Obstacle
-from posture.obstacles.links import (
-    Link,
-    LinkDistance,
-    LinkPairs,
-    LinkSet,
-    PairDistances,
-    default_links,
-)
+from posture.obstacles.links import Link, LinkDistance, LinkSet
+from posture.obstacles.pairs import LinkPairs, PairDistances
 
 
 def firas(rho: float, rho_0: float, eta: float, rho_min: float = 0.0) -> tuple[float, float]:

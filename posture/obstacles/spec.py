@@ -26,7 +26,7 @@ or a compound obstacle (eq. 23) whose ``parts`` are placed in the obstacle frame
 A pose table takes ``position``, one of ``rotation`` (quaternion [x, y, z, w] or 3x3),
 ``rpy`` or ``axis`` (direction of the local z axis: a cylinder's or cone's axis, a
 half-space's outward normal), and optionally ``velocity`` [m/s] or ``keyframes`` for a
-moving obstacle (:func:`posture.obstacles.primitives.pose_from_spec`).
+moving obstacle (:func:`posture.obstacles.poses.pose_from_spec`).
 """
 
 from __future__ import annotations
@@ -35,27 +35,25 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from posture.exceptions import InvalidInput, TaskFileError
+from posture.obstacles.box import Box
 from posture.obstacles.compound import (
     DEFAULT_ETA,
     DEFAULT_RHO_0,
     DEFAULT_TOLERANCE,
     Obstacle,
 )
+from posture.obstacles.elementary import HalfSpace, Plane, Point, Sphere
+from posture.obstacles.envelopes import NCylinder, NEllipsoid
 from posture.obstacles.links import Link
-from posture.obstacles.primitives import (
-    PRIMITIVE_KINDS,
-    Box,
-    Cone,
-    Cylinder,
-    HalfSpace,
-    NCylinder,
-    NEllipsoid,
-    Plane,
-    Point,
-    Primitive,
-    Sphere,
-    pose_from_spec,
-)
+from posture.obstacles.poses import pose_from_spec
+from posture.obstacles.primitive import Primitive
+from posture.obstacles.revolution import Cone, Cylinder
+
+#: Primitive classes by the ``primitive`` name used in task files.
+PRIMITIVE_KINDS: dict[str, type[Primitive]] = {
+    cls.kind: cls
+    for cls in (Point, Sphere, HalfSpace, Plane, Box, Cylinder, Cone, NEllipsoid, NCylinder)
+}
 
 #: What ``size`` means for each primitive (``None``: no size).
 PRIMITIVE_SIZES: dict[str, str | None] = {

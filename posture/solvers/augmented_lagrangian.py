@@ -45,7 +45,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from posture.goals import Goal, LineGoal, PlaneGoal, PositionGoal, RegionGoal
-from posture.obstacles.links import add_point_curvature
+from posture.obstacles.kernels import add_point_curvature
 from posture.solvers.compiled import NewtonResult
 from posture.solvers.compiled import projected_newton as compiled_projected_newton
 from posture.solvers.projection import (

@@ -10,29 +10,19 @@ import pinocchio as pin
 import pytest
 from scipy.optimize import minimize
 
-from posture.exceptions import InvalidInput
-from posture.obstacles.primitives import (
+from posture.obstacles import (
     Box,
     Cone,
     Cylinder,
-    FunctionPose,
     HalfSpace,
-    KeyframePose,
-    LinearMotionPose,
     NCylinder,
     NEllipsoid,
     Plane,
     Point,
     Primitive,
     Sphere,
-    StaticPose,
-    as_pose,
-    kernel_code,
-    kernel_parameters,
-    pose_from_spec,
-    rotation_with_z,
-    segment_distance_rows,
 )
+from posture.obstacles.poses import rotation_with_z
 
 ROTATION = pin.rpy.rpyToMatrix(0.3, -0.2, 0.7)
 ORIGIN = np.array([0.1, -0.2, 0.3])
@@ -458,157 +448,3 @@ def _ray_exit(prim, p: np.ndarray) -> float:
             lo, hi = (mid, hi) if inside else (lo, mid)
         best = min(best, lo)
     return -best
-
-
-# Poses -----------------------------------------------------------------------------------
-
-
-def test_moving_poses_place_the_primitive_in_time():
-    moving = Box(
-        half_extents=HALF, pose=LinearMotionPose(position=ORIGIN, velocity=[0.1, 0.0, -0.2])
-    )
-    assert moving.moving
-    p = np.array([0.9, 0.1, 0.2])
-    for t in (0.0, 0.5, 2.0):
-        static = Box(half_extents=HALF, pose=ORIGIN + t * np.array([0.1, 0.0, -0.2]))
-        assert moving.point_distance(p, t).distance == pytest.approx(
-            static.point_distance(p).distance, abs=1e-15
-        )
-    frames = KeyframePose(
-        times=[0.0, 2.0],
-        positions=[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
-        rotations=[np.eye(3), pin.rpy.rpyToMatrix(0.0, 0.0, 1.0)],
-    )
-    mid = frames.at(1.0)
-    assert mid.translation == pytest.approx([0.5, 0.0, 0.0])
-    assert pin.log3(mid.rotation) == pytest.approx([0.0, 0.0, 0.5])
-    assert frames.at(-1.0).translation == pytest.approx([0.0, 0.0, 0.0])
-    assert frames.at(5.0).translation == pytest.approx([1.0, 0.0, 0.0])
-    tracked = FunctionPose(function=lambda t: pin.SE3(np.eye(3), np.array([t, 0.0, 0.0])))
-    ball = Sphere(radius=0.1, pose=tracked)
-    assert ball.point_distance([1.0, 0.0, 0.0], t=0.5).distance == pytest.approx(0.4)
-
-
-def test_pose_specs_and_errors():
-    pose = pose_from_spec({"position": [1, 2, 3], "rpy": [0.0, 0.0, math.pi / 2]})
-    assert isinstance(pose, StaticPose)
-    assert pose.rotation[:, 0] == pytest.approx([0.0, 1.0, 0.0])
-    assert pose_from_spec({"axis": [0, 1, 0]}).rotation[:, 2] == pytest.approx([0, 1, 0])
-    assert pose_from_spec({"rotation": [0, 0, 0, 1]}).rotation == pytest.approx(np.eye(3))
-    keyed = pose_from_spec({"keyframes": [{"t": 0, "position": [0, 0, 0]}, {"t": 1}]})
-    assert keyed.moving and keyed.at(0.5).translation == pytest.approx([0, 0, 0])
-    assert isinstance(as_pose([1.0, 2.0, 3.0]), StaticPose)
-    assert as_pose(np.eye(4)).position == pytest.approx([0, 0, 0])
-    with pytest.raises(InvalidInput, match="pose.colour: unknown field"):
-        pose_from_spec({"colour": 1})
-    with pytest.raises(InvalidInput, match="pose.rpy: give only one of"):
-        pose_from_spec({"rotation": [0, 0, 0, 1], "rpy": [0, 0, 0]})
-    with pytest.raises(InvalidInput, match="position: expected 3 numbers"):
-        pose_from_spec({"position": [1, 2]})
-    with pytest.raises(InvalidInput, match="times must increase"):
-        pose_from_spec({"keyframes": [{"t": 1, "position": [0, 0, 0]}, {"t": 0}]})
-    with pytest.raises(InvalidInput, match="not a rotation"):
-        StaticPose(rotation=2.0 * np.eye(3))
-    with pytest.raises(InvalidInput, match="must be > 0"):
-        Box(half_extents=[0.1, -0.1, 0.1])
-    with pytest.raises(InvalidInput, match="n: expected an integer"):
-        NEllipsoid(half_extents=[0.1, 0.1, 0.1], n=2.5)
-
-
-# Compiled rows -----------------------------------------------------------------------------
-
-
-def _kernel_primitives() -> list[Primitive]:
-    pose = StaticPose(position=ORIGIN, rotation=ROTATION)
-    return [
-        Point(pose=pose),
-        Sphere(radius=0.1, pose=pose),
-        HalfSpace(pose=pose),
-        Plane(pose=pose),
-        Box(half_extents=HALF, pose=pose),
-        Box(half_extents=[0.2, 0.01, 0.15], pose=pose),  # a thin board
-    ]
-
-
-def _segments(rng: np.random.Generator, count: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Random segments about the primitives, with the degenerate cases the kernels branch on."""
-    out = []
-    for k in range(count):
-        a = ORIGIN + 0.35 * rng.normal(size=3)
-        d = 0.3 * rng.normal(size=3)
-        if k % 7 == 0:  # parallel to a face of the primitive's frame
-            d = ROTATION @ np.array([d[0], d[1], 0.0])
-        if k % 11 == 0:  # along an axis
-            d = ROTATION @ np.array([0.0, 0.0, d[2]])
-        if k % 13 == 0:  # zero length: a point
-            d = np.zeros(3)
-        if k % 5 == 0:  # near the centre: inside boxes and spheres, across planes
-            a = ORIGIN + 0.03 * rng.normal(size=3) - 0.5 * d
-        out.append((a, a + d))
-    return out
-
-
-def test_compiled_rows_match_the_python_queries():
-    rng = np.random.default_rng(5)
-    prims = _kernel_primitives()
-    rows = [(p, a, b, r) for p in prims for a, b in _segments(rng, 60) for r in (0.0, 0.03)]
-    codes = np.array([kernel_code(p) for p, _, _, _ in rows], dtype=np.int64)
-    assert np.all(codes >= 0)
-    found = segment_distance_rows(
-        codes,
-        np.array([kernel_parameters(p) for p, _, _, _ in rows]),
-        np.array([ROTATION] * len(rows)),
-        np.array([ORIGIN] * len(rows)),
-        np.array([a for _, a, _, _ in rows]),
-        np.array([b for _, _, b, _ in rows]),
-        np.array([r for _, _, _, r in rows]),
-    )
-    features = found.feature
-    cases = set()
-    for k, (prim, a, b, radius) in enumerate(rows):
-        ref = prim.segment_distance(a, b, radius)
-        crossed = isinstance(prim, Plane) and ref.distance + radius <= 1e-15
-        cases.add((type(prim).__name__, "crossed" if crossed else ref.feature))
-        assert found.distance[k] == pytest.approx(ref.distance, abs=1e-12)
-        assert found.lam[k] == pytest.approx(ref.lam, abs=1e-12)
-        # The feature may differ only where a coordinate sits on a face plane (rounding).
-        assert (
-            features[k] == ref.feature
-            or abs(ref.distance) < 1e-12
-            or k % 13 == 0
-            or (
-                ref.feature in ("face", "edge", "vertex")
-                and features[k] in ("face", "edge", "vertex")
-            )
-        )
-        if ref.feature == "inside" and isinstance(prim, Box):
-            # The deepest point of a piercing link may sit where two faces tie: either
-            # face's normal is a valid gradient there.
-            local = ROTATION.T @ found.normal[k]
-            axis = int(np.argmax(np.abs(local)))
-            m = ROTATION.T @ (a + found.lam[k] * (b - a) - ORIGIN)
-            assert abs(local[axis]) == pytest.approx(1.0, abs=1e-12)
-            assert abs(m[axis]) - prim.half_extents[axis] == pytest.approx(
-                ref.distance + radius, abs=1e-12
-            )
-            continue
-        np.testing.assert_allclose(found.normal[k], ref.normal, atol=1e-12)
-        np.testing.assert_allclose(found.grad_start[k], ref.grad_start, atol=1e-12)
-        np.testing.assert_allclose(found.grad_end[k], ref.grad_end, atol=1e-12)
-    # Every case of the box (Appendix I) and the other kernels' cases were exercised.
-    assert {("Box", f) for f in ("face", "edge", "vertex", "inside")} <= cases
-    others = {("Point", "point"), ("Sphere", "surface"), ("HalfSpace", "face")}
-    assert others | {("Plane", "face"), ("Plane", "crossed")} <= cases
-
-
-def test_only_exact_kernel_types_are_compiled():
-    assert kernel_code(Box(half_extents=HALF)) >= 0
-    assert kernel_code(Cylinder(radius=0.1, length=0.3)) == -1
-    assert kernel_code(Cone(radius=0.1, height=0.3)) == -1
-    assert kernel_code(NEllipsoid(half_extents=HALF)) == -1
-
-    class Rounded(Box):  # a subclass may change the geometry: not compiled
-        pass
-
-    assert kernel_code(Rounded(half_extents=HALF)) == -1
-    np.testing.assert_array_equal(kernel_parameters(Sphere(radius=0.2)), [0.2, 0.0, 0.0])

@@ -1,11 +1,10 @@
-"""The obstacle callbacks of posture.casadi_terms: compiled rows against the Python path."""
+"""The obstacle callbacks of posture.obstacles.symbolic: compiled rows against the Python path."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from posture import casadi_terms as terms
 from posture.humans import Human
 from posture.obstacles import (
     Box,
@@ -18,8 +17,9 @@ from posture.obstacles import (
     Plane,
     Point,
     Sphere,
+    symbolic,
 )
-from posture.obstacles.links import LinkPairs
+from posture.obstacles.pairs import LinkPairs
 
 CENTRE = np.array([0.35, -0.25, 0.1])  # [m] in front of the right shoulder
 POSE = {"position": CENTRE.tolist(), "rpy": [0.3, -0.2, 0.4]}
@@ -67,13 +67,13 @@ def _obstacles(kind: str) -> tuple[Obstacle, ...]:
     return (main, ball)
 
 
-def _rows(constraint, compiled: bool) -> terms.ClearanceRows:
-    rows = terms.ClearanceRows(terms.clearance_layout(constraint), compiled=compiled)
+def _rows(constraint, compiled: bool) -> symbolic.ClearanceRows:
+    rows = symbolic.ClearanceRows(symbolic.clearance_layout(constraint), compiled=compiled)
     rows.bind(constraint)
     return rows
 
 
-def _end_points(rows: terms.ClearanceRows, count: int, seed: int) -> list[np.ndarray]:
+def _end_points(rows: symbolic.ClearanceRows, count: int, seed: int) -> list[np.ndarray]:
     """Random stacked end points about the obstacle; in every other draw each link's end
     point lies near the centre, so that the links cross into the solids."""
     rng = np.random.default_rng(seed)
@@ -86,11 +86,11 @@ def _end_points(rows: terms.ClearanceRows, count: int, seed: int) -> list[np.nda
     return out
 
 
-def _radii(rows: terms.ClearanceRows) -> np.ndarray:
+def _radii(rows: symbolic.ClearanceRows) -> np.ndarray:
     return np.array([rows.links[link].radius for _, link, _ in rows.rows])
 
 
-def _assert_same(fast: terms.ClearanceRows, slow: terms.ClearanceRows, u: np.ndarray) -> None:
+def _assert_same(fast: symbolic.ClearanceRows, slow: symbolic.ClearanceRows, u: np.ndarray) -> None:
     """Values, Jacobians and curvature of the compiled rows are the Python rows'.
 
     Where a link's axis is inside a box, its deepest point is where two faces tie (the
@@ -210,8 +210,8 @@ def test_potential_compiled_is_the_python_potential(full_body: Human) -> None:
         for o in _obstacles("mix")
     )
     term = ObstaclePotential(obstacles=soft, rho_min=0.005).bind(full_body)
-    layout = terms.clearance_layout(term)
-    fast, slow = terms.FirasPotential(layout), terms.FirasPotential(layout, compiled=False)
+    layout = symbolic.clearance_layout(term)
+    fast, slow = symbolic.FirasPotential(layout), symbolic.FirasPotential(layout, compiled=False)
     fast.bind(term)
     slow.bind(term)
     active = 0
@@ -265,7 +265,7 @@ def test_casadi_functions_are_the_rows_and_the_potential(full_body: Human) -> No
         for o in _obstacles("mix")
     )
     term = ObstaclePotential(obstacles=soft, rho_min=0.005).bind(full_body)
-    potential = terms.FirasPotential(terms.clearance_layout(term))
+    potential = symbolic.FirasPotential(symbolic.clearance_layout(term))
     potential.bind(term)
     p_sym = ca.MX.sym("u", potential.width)
     value = potential.function()(p_sym)
