@@ -29,6 +29,9 @@ from posture.obstacles.compound import Obstacle
 from posture.obstacles.kernels import link_points, pair_curvature, pair_gradients
 from posture.obstacles.links import LinkSet
 
+#: Step of the forward differences of the normal in :meth:`LinkPairs.normal_jacobians` [m].
+NORMAL_STEP = 1e-6
+
 
 @dataclass(frozen=True, eq=False)
 class PairDistances:
@@ -141,6 +144,12 @@ class LinkPairs:
             if self.codes[r] < 0:
                 slow.setdefault((o, i), []).append((r, p))
         self._slow = tuple((o, i, tuple(entries)) for (o, i), entries in slow.items())
+        # Every pair so grouped: the NumPy reference path (compiled=False).
+        every: dict[tuple[int, int], list[tuple[int, int]]] = {}
+        for r, (o, i, p) in enumerate(rows):
+            every.setdefault((o, i), []).append((r, p))
+        self._every = tuple((o, i, tuple(entries)) for (o, i), entries in every.items())
+        self._no_rows = np.zeros(0, dtype=np.int64)
         self._moving = any(self.obstacles[o].moving for o, _, _ in rows)
         self._placed: tuple[float, tuple[np.ndarray, ...]] | None = None
         # The frames the used links' end points hang on, once each.
@@ -198,20 +207,28 @@ class LinkPairs:
         return starts, ends, start_jac, end_jac
 
     def segment_rows(
-        self, starts: np.ndarray, ends: np.ndarray, t: float = 0.0, end_points: bool = False
+        self,
+        starts: np.ndarray,
+        ends: np.ndarray,
+        t: float = 0.0,
+        end_points: bool = False,
+        compiled: bool = True,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Distances of every pair for given end points of the used links (no Jacobians).
 
-        The geometric half of :meth:`evaluate`, for callers that hold the end points
-        themselves (the CasADi callbacks of :mod:`posture.casadi_terms`): the compiled
-        pairs in one :func:`~posture.obstacles.primitives.segment_distance_rows` call,
-        the others through :meth:`Obstacle.segment_distances`.
+        The one dispatcher between the two distance implementations: the pairs with a
+        kernel (:attr:`fast`) in one :func:`~posture.obstacles.batch.segment_distance_rows`
+        call, the others through :meth:`Obstacle.segment_distances` (the NumPy
+        primitives). :meth:`evaluate` is this plus the Jacobians; the CasADi callbacks
+        (:mod:`posture.obstacles.symbolic`) call it with their own end points.
 
         Args:
             starts: m1 of each used link, world, (L, 3) [m], in the order of :attr:`links`.
             ends: m2 of each used link, world, (L, 3) [m].
             t: Time [s] (moving obstacles).
             end_points: Also the rows of the end points (``ends`` of :meth:`evaluate`).
+            compiled: ``False`` answers every pair with the NumPy primitives (the
+                reference the kernels are tested against).
 
         Returns:
             ``(distance, lam, normal, grad_start, grad_end, link_row)``: (P,), (P,),
@@ -222,7 +239,7 @@ class LinkPairs:
         total = 3 * count if end_points else count
         distance, lam, normal = np.empty(total), np.empty(total), np.empty((total, 3))
         grad_a, grad_b = np.empty((total, 3)), np.empty((total, 3))
-        fast = self.fast
+        fast = self.fast if compiled else self._no_rows
         if fast.size:
             rot, origin = self.placements(t, end_points)
             rows = self.link_row[fast]
@@ -235,7 +252,7 @@ class LinkPairs:
             distance[where], normal[where] = found.distance, found.normal
             grad_a[where], grad_b[where] = found.grad_start, found.grad_end
             lam[fast] = found.lam[: fast.size]
-        for o, i, entries in self._slow:
+        for o, i, entries in self._slow if compiled else self._every:
             row = self.links.index(i)
             radius = self.link_set.links[i].radius
             obstacle = self.obstacles[o]
@@ -302,6 +319,78 @@ class LinkPairs:
             np.zeros(index.size),
         )
 
+    def normal_jacobians(
+        self,
+        rows: np.ndarray,
+        points: np.ndarray,
+        normals: np.ndarray,
+        axes: np.ndarray,
+        t: float = 0.0,
+        compiled: bool = True,
+    ) -> np.ndarray:
+        """Forward differences dn/dm of pairs' normals in their obstacle frames, (k, 3, 3).
+
+        Column j of pair r: (R^T n(m + h R e_j) - R^T n(m)) / h, with m the pair's closest
+        link point, n its normal and R its obstacle's axes, h = :data:`NORMAL_STEP`: the
+        point-query half of the dispatch, for the distance curvature of the CasADi rows.
+        The pairs with a kernel take all their 3 k points in one kernel call (each a
+        zero-length segment, :meth:`point_rows`), the others
+        :meth:`~posture.obstacles.primitive.Primitive.point_distance` in the obstacle frame.
+
+        Args:
+            rows: The pairs, (k,) int.
+            points: Closest link point m of every pair, world, (P, 3) [m].
+            normals: Normal n at m of every pair, world, (P, 3).
+            axes: World axes of every pair's obstacle frame at ``t``, (P, 3, 3).
+            t: Time [s] (moving obstacles).
+            compiled: ``False`` answers every pair with the NumPy primitives.
+        """
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        out = np.empty((rows.size, 3, 3))
+        kernel = self.codes[rows] >= 0 if compiled else np.zeros(rows.size, dtype=bool)
+        if np.any(kernel):
+            out[kernel] = self._kernel_normal_jacobians(rows[kernel], points, normals, axes, t)
+        for s in np.flatnonzero(~kernel).tolist():
+            r = int(rows[s])
+            out[s] = self._numpy_normal_jacobian(r, points[r], normals[r], axes[r], t)
+        return out
+
+    def _kernel_normal_jacobians(
+        self,
+        rows: np.ndarray,
+        points: np.ndarray,
+        normals: np.ndarray,
+        axes: np.ndarray,
+        t: float,
+    ) -> np.ndarray:
+        """:meth:`normal_jacobians` of pairs with a kernel, in one kernel call, (k, 3, 3)."""
+        h = NORMAL_STEP
+        rot = axes[rows]
+        # points[r, j] = m_r + h R_r e_j (the obstacle axes are the columns of R).
+        shifted = (points[rows][:, None, :] + h * rot.transpose(0, 2, 1)).reshape(-1, 3)
+        found = self.point_rows(np.repeat(rows, 3), shifted, t)
+        normal = found.normal.reshape(-1, 3, 3)  # [r, j]: n at m + h R e_j, world
+        local = np.einsum("rai,rja->rij", rot, normal)  # [r, :, j] = R^T n_j
+        n0 = np.einsum("rai,ra->ri", rot, normals[rows])
+        return (local - n0[:, :, None]) / h
+
+    def _numpy_normal_jacobian(
+        self, r: int, point: np.ndarray, normal: np.ndarray, rot: np.ndarray, t: float
+    ) -> np.ndarray:
+        """:meth:`normal_jacobians` of pair ``r`` by its NumPy primitive, (3, 3)."""
+        o, _, k = self.rows[r]
+        obstacle = self.obstacles[o]
+        origin = obstacle.pose.at(t).translation
+        prim = obstacle.primitives[k]
+        h = NORMAL_STEP
+        m = rot.T @ (point - origin)
+        n0 = rot.T @ normal
+        g = np.empty((3, 3))
+        eye = np.eye(3)
+        for j in range(3):
+            g[:, j] = (prim.point_distance(m + h * eye[j], t).gradient - n0) / h
+        return g
+
     def evaluate(
         self,
         kin: Kinematics,
@@ -337,4 +426,4 @@ class LinkPairs:
         )
 
 
-__all__ = ["LinkPairs", "PairDistances"]
+__all__ = ["NORMAL_STEP", "LinkPairs", "PairDistances"]

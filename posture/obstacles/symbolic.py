@@ -110,8 +110,6 @@ def capsule_ends(links: Sequence[Any], kin: SymbolicKinematics) -> Any:
 #: Rows farther than this from their margin [m] get no distance curvature
 #: (:meth:`ClearanceRows.curvature`).
 CURVATURE_RANGE = float("inf")
-#: Step of the forward differences of the normal in :meth:`ClearanceRows.curvature` [m].
-_NORMAL_STEP = 1e-6
 #: A link axis this close to a solid touches it [m] (no curvature): a plane crossed by the
 #: link has distance 0 to rounding, within 1e-15 m (``Plane.segment_distance``'s test).
 _TOUCHING = 1e-15
@@ -151,27 +149,24 @@ def _link_pairs(constraint: Any) -> LinkPairs:
 class ClearanceRows:
     """Clearances c = d - margin [m] of the rows of a clearance constraint.
 
-    A function of the stacked capsule end points (:func:`capsule_ends`), evaluated with
-    the NumPy primitives of the constraint currently bound (:meth:`bind`): c >= 0 is the
-    hard constraint distance >= margin (``ClearanceConstraint.constraints`` is
-    -c / tolerance). The rows stay in metres: with the joints in radians their gradients
-    are lever arms below a metre, which IPOPT handles best unscaled (on the catalogue and
-    test obstacle tasks, rows divided by the 1 mm tolerance took two to four times more
-    iterations and failed more often). The last evaluation is cached (IPOPT asks for the
-    values and the Jacobian at the same point).
+    A function of the stacked capsule end points (:func:`capsule_ends`) for the
+    constraint currently bound (:meth:`bind`): c >= 0 is the hard constraint distance >=
+    margin (``ClearanceConstraint.constraints`` is -c / tolerance). The rows stay in
+    metres: with the joints in radians their gradients are lever arms below a metre, which
+    IPOPT handles best unscaled (see ``docs/design/obstacles.md``). The last evaluation is
+    cached (IPOPT asks for the values and the Jacobian at the same point).
 
-    Rows whose primitive has a compiled kernel (points, spheres, half-spaces, planes,
-    boxes: :func:`~posture.obstacles.primitives.kernel_code`) are answered in one
-    :func:`~posture.obstacles.primitives.segment_distance_rows` call per evaluation by
-    the constraint's own :class:`~posture.obstacles.links.LinkPairs`
-    (:meth:`~posture.obstacles.links.LinkPairs.segment_rows`, its placements cached per
-    time), the others (cylinders, cones, envelopes) by their Python methods; the results
-    equal the Python path's (``compiled=False``) to rounding.
+    The distances come from the constraint's own
+    :class:`~posture.obstacles.pairs.LinkPairs`, the one dispatcher
+    (:meth:`~posture.obstacles.pairs.LinkPairs.segment_rows`,
+    :meth:`~posture.obstacles.pairs.LinkPairs.normal_jacobians`): the compiled kernels
+    for points, spheres, half-spaces, planes and boxes, the NumPy primitives for the
+    others; equal to the NumPy path's (``compiled=False``) to rounding.
 
     Args:
         layout: :func:`clearance_layout` of a constraint of this structure.
-        compiled: Use the compiled kernels where they exist; ``False`` evaluates every
-            row pair by pair in Python (the reference the tests compare against).
+        compiled: Use the compiled kernels where they exist; ``False`` answers every row
+            with the NumPy primitives (the reference the tests compare against).
     """
 
     def __init__(
@@ -194,7 +189,6 @@ class ClearanceRows:
         self._columns = 6 * self._row_link[:, None] + np.arange(6)
         self._pairs: LinkPairs | None = None
         self._order = np.zeros(0, dtype=np.int64)
-        self._kernel_rows = np.zeros(self.count, dtype=bool)
         self._axes: tuple[float, np.ndarray] | None = None
         self._last: tuple[bytes, np.ndarray, np.ndarray, _RowGeometry] | None = None
         self._found: tuple[bytes, dict[tuple[int, int], Any]] | None = None
@@ -223,7 +217,7 @@ class ClearanceRows:
         obstacles = constraint.obstacles
         self._margins = np.array([obstacles[o].margin for o, _, _ in self.rows], dtype=float)
         self._pairs = None
-        if self.compiled and self.count:
+        if self.count:
             pairs = _link_pairs(constraint)
             # LinkPairs orders its rows as clearance_layout does (obstacle, protected link,
             # primitive) and its links by index in the link set; ours by first use.
@@ -238,7 +232,6 @@ class ClearanceRows:
             if not same or np.any(self._order[pairs.link_row] != self._row_link):
                 raise SolverError("internal error: link pairs in another order than the rows")
             self._pairs = pairs
-            self._kernel_rows = pairs.codes >= 0
         self._axes = None
         self._last = None
         self._found = None
@@ -257,50 +250,34 @@ class ClearanceRows:
         if self._last is not None and self._last[0] == key:
             return self._last
         self.evaluations += 1
-        if self._pairs is None:
-            geometry, grad_a, grad_b = self._python_rows(ends)
-        else:
-            geometry, grad_a, grad_b = self._compiled_rows(ends)
+        geometry, grad_a, grad_b = self._rows_at(ends)
         values = geometry.distance - self._margins - self._offsets
         jac = np.zeros((self.count, self.width))
         jac[np.arange(self.count)[:, None], self._columns] = np.hstack([grad_a, grad_b])
         self._last = (key, values, jac, geometry)
         return self._last
 
-    def _compiled_rows(self, ends: np.ndarray) -> tuple[_RowGeometry, np.ndarray, np.ndarray]:
-        """Every row by :meth:`LinkPairs.segment_rows` (one compiled call), gradients too."""
+    def _rows_at(self, ends: np.ndarray) -> tuple[_RowGeometry, np.ndarray, np.ndarray]:
+        """Every row by :meth:`LinkPairs.segment_rows`, and d d / d m1, d d / d m2 (c, 3)."""
         pairs = self._pairs
-        assert pairs is not None  # internal invariant: compiled and bound
+        if pairs is None:  # no rows
+            empty = np.zeros((0, 3))
+            return _RowGeometry(np.zeros(0), np.zeros(0), empty, empty), empty, empty
         u = ends.reshape(-1, 2, 3)
         m1, m2 = u[:, 0], u[:, 1]
         t = float(self.constraint.time)
         distance, lam, normal, grad_a, grad_b, _ = pairs.segment_rows(
-            m1[self._order], m2[self._order], t
+            m1[self._order], m2[self._order], t, compiled=self.compiled
         )
         a, b = m1[self._row_link], m2[self._row_link]
         point = a + lam[:, None] * (b - a)
         return _RowGeometry(distance, lam, point, normal), grad_a, grad_b
 
-    def _python_rows(self, ends: np.ndarray) -> tuple[_RowGeometry, np.ndarray, np.ndarray]:
-        """Every row by :meth:`Obstacle.segment_distances`, pair by pair, gradients too."""
-        found = self._distances(ends)
-        rows = [found[(o, link)][k] for o, link, k in self.rows]
-        geometry = _RowGeometry(
-            np.array([d.distance for d in rows], dtype=float),
-            np.array([d.lam for d in rows], dtype=float),
-            np.array([d.point for d in rows], dtype=float).reshape(-1, 3),
-            np.array([d.normal for d in rows], dtype=float).reshape(-1, 3),
-        )
-        grad_a = np.array([d.grad_start for d in rows], dtype=float).reshape(-1, 3)
-        grad_b = np.array([d.grad_end for d in rows], dtype=float).reshape(-1, 3)
-        return geometry, grad_a, grad_b
-
     def _distances(self, ends: np.ndarray) -> dict[tuple[int, int], Any]:
-        """The Python segment distances of every (obstacle, link) pair at ``ends``, cached.
+        """The NumPy segment distances of every (obstacle, link) pair at ``ends``, cached.
 
-        The reference path (``compiled=False``), and the full
-        :class:`~posture.obstacles.primitives.SegmentDistance` of each pair (closest
-        points, features) for diagnostics.
+        The full :class:`~posture.obstacles.primitive.SegmentDistance` of each pair
+        (closest points, features), for diagnostics.
         """
         if self.constraint is None:
             raise SolverError("internal error: clearance rows evaluated before bind()")
@@ -369,16 +346,11 @@ class ClearanceRows:
         if not picked.size:
             return out
         axes = self._obstacle_axes(t)
-        g = np.empty((picked.size, 3, 3))
-        if self._pairs is None:
-            kernel = np.zeros(picked.size, dtype=bool)
-        else:
-            kernel = self._kernel_rows[picked]
-        if np.any(kernel):
-            g[kernel] = self._compiled_normal_jacobians(geometry, axes, picked[kernel], t)
-        for s in np.flatnonzero(~kernel).tolist():
-            r = int(picked[s])
-            g[s] = self._python_normal_jacobian(geometry, axes[r], r, t)
+        pairs = self._pairs
+        assert pairs is not None  # rows picked: bound with rows
+        g = pairs.normal_jacobians(
+            picked, geometry.point, geometry.normal, axes, t, compiled=self.compiled
+        )
         u = ends.reshape(-1, 2, 3)
         link = self._row_link[picked]
         delta = np.ascontiguousarray(u[link, 1] - u[link, 0])
@@ -386,43 +358,6 @@ class ClearanceRows:
             picked, g, np.ascontiguousarray(axes[picked]), geometry.lam, geometry.normal, delta, out
         )
         return out
-
-    def _compiled_normal_jacobians(
-        self, geometry: _RowGeometry, axes: np.ndarray, rows: np.ndarray, t: float
-    ) -> np.ndarray:
-        """Forward differences dn/dm in the obstacle frames of compiled rows, (k, 3, 3).
-
-        Column j of row r: (R^T n(m + h R e_j) - R^T n(m)) / h, R the obstacle's axes:
-        all 3 k normals in one kernel call, each point a zero-length segment.
-        """
-        pairs = self._pairs
-        assert pairs is not None  # internal invariant: compiled rows
-        h = _NORMAL_STEP
-        rot = axes[rows]
-        # points[r, j] = m_r + h R_r e_j (the obstacle axes are the columns of R).
-        points = (geometry.point[rows][:, None, :] + h * rot.transpose(0, 2, 1)).reshape(-1, 3)
-        found = pairs.point_rows(np.repeat(rows, 3), points, t)
-        normals = found.normal.reshape(-1, 3, 3)  # [r, j]: n at m + h R e_j, world
-        local = np.einsum("rai,rja->rij", rot, normals)  # [r, :, j] = R^T n_j
-        n0 = np.einsum("rai,ra->ri", rot, geometry.normal[rows])
-        return (local - n0[:, :, None]) / h
-
-    def _python_normal_jacobian(
-        self, geometry: _RowGeometry, rot: np.ndarray, r: int, t: float
-    ) -> np.ndarray:
-        """Forward differences dn/dm of row ``r`` in its obstacle's frame, (3, 3), by Python."""
-        o, _, k = self.rows[r]
-        obstacle = self.constraint.obstacles[o]  # type: ignore[union-attr]
-        origin = obstacle.pose.at(t).translation
-        prim = obstacle.primitives[k]
-        h = _NORMAL_STEP
-        m = rot.T @ (geometry.point[r] - origin)
-        n0 = rot.T @ geometry.normal[r]
-        g = np.empty((3, 3))
-        eye = np.eye(3)
-        for j in range(3):
-            g[:, j] = (prim.point_distance(m + h * eye[j], t).gradient - n0) / h
-        return g
 
     def sparsity(self) -> Any:
         """Sparsity of the Jacobian, (c, 6 L): row r depends on its link's six coordinates."""

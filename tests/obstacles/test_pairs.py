@@ -7,13 +7,22 @@ import pinocchio as pin
 import pytest
 
 from posture.obstacles import (
+    PRIMITIVE_KINDS,
     Box,
+    Cone,
     Cylinder,
+    HalfSpace,
     Link,
     LinkSet,
+    NCylinder,
+    NEllipsoid,
     Obstacle,
+    Plane,
+    Point,
+    Sphere,
     human_links,
 )
+from posture.obstacles.batch import kernel_code
 from posture.obstacles.kernels import add_point_curvature
 from posture.obstacles.pairs import LinkPairs
 from tests.utils import finite_difference
@@ -116,3 +125,96 @@ def test_pair_curvature_is_the_hessian_with_the_points_held(full_body):
     np.testing.assert_allclose(
         out, kin.point_hessian_dot("right_wrist", v)[np.ix_(columns, columns)], atol=1e-14
     )
+
+
+#: One primitive of every kind, about the obstacle origin [m].
+EVERY_KIND = {
+    "point": Point(pose=[0.02, 0.0, 0.0]),
+    "sphere": Sphere(radius=0.08),
+    "half_space": HalfSpace(pose={"position": [0.0, 0.0, -0.1]}),
+    "plane": Plane(pose={"position": [0.05, 0.0, 0.0], "rpy": [0.0, 1.2, 0.0]}),
+    "box": Box(half_extents=[0.1, 0.06, 0.15], pose={"rpy": [0.1, 0.0, 0.2]}),
+    "cylinder": Cylinder(radius=0.05, length=0.2, pose={"rpy": [1.2, 0.0, 0.0]}),
+    "cone": Cone(radius=0.06, height=0.2, pose={"position": [0.0, -0.1, 0.0]}),
+    "n_ellipsoid": NEllipsoid(half_extents=[0.05, 0.08, 0.1], n=2),
+    "n_cylinder": NCylinder(radii=[0.04, 0.05], half_length=0.1, n=3),
+}
+
+
+def test_every_kind_is_in_the_dispatch_table():
+    assert set(EVERY_KIND) == set(PRIMITIVE_KINDS)
+
+
+@pytest.mark.parametrize("kind", list(EVERY_KIND))
+def test_dispatcher_rows_are_the_numpy_primitives(full_body, kind):
+    """LinkPairs.segment_rows and normal_jacobians: kernel where there is one, else NumPy.
+
+    Each kind against compiled=False (the NumPy primitives, pair by pair): equal to
+    rounding for the kinds with a kernel, bit for bit for the others (the same code).
+    """
+    prim = EVERY_KIND[kind]
+    centre = np.array([0.35, -0.25, 0.1])
+    obstacle = Obstacle(
+        (prim,), name=kind, pose={"position": centre.tolist(), "rpy": [0.3, -0.2, 0.4]}
+    )
+    link_set = LinkSet(full_body, human_links(full_body, ["right_forearm", "right_hand"]))
+    pairs = LinkPairs(link_set, (obstacle,), [link_set.protected(obstacle)])
+    assert (pairs.fast.size > 0) == (kernel_code(prim) >= 0)
+    rng = np.random.default_rng(21)
+    axes = np.repeat(obstacle.pose.at(0.0).rotation[None], len(pairs), axis=0)
+    curved = 0
+    for _ in range(12):
+        starts = centre + 0.2 * rng.normal(size=(2, 3))
+        ends = centre + 0.12 * rng.normal(size=(2, 3))
+        for end_points in (False, True):
+            fast = pairs.segment_rows(starts, ends, end_points=end_points)
+            slow = pairs.segment_rows(starts, ends, end_points=end_points, compiled=False)
+            exact = pairs.fast.size == 0
+            # With the axis inside a box, faces may tie: which normal is rounding.
+            radii = np.tile(pairs.radii, 3 if end_points else 1)
+            outside = slow[0] + radii > 1e-9
+            if end_points and kind in ("half_space", "plane"):
+                # The m1 rows' gradients of these kernels are split between m1 and m2
+                # (test_end_point_rows_of_planes_load_only_m1 below): not compared here.
+                outside[len(pairs) : 2 * len(pairs)] = False
+            for k, (a, b) in enumerate(zip(fast, slow, strict=True)):
+                if exact:
+                    np.testing.assert_array_equal(a, b)
+                else:
+                    rows = outside if k in (2, 3, 4) else slice(None)
+                    np.testing.assert_allclose(a[rows], b[rows], rtol=0.0, atol=1e-12)
+        distance, lam, normal = fast[0], fast[1], fast[2]
+        count = len(pairs)
+        points = starts[pairs.link_row] + lam[:count, None] * (
+            ends[pairs.link_row] - starts[pairs.link_row]
+        )
+        rows = np.flatnonzero(distance[:count] > 1e-3)
+        g = pairs.normal_jacobians(rows, points, normal[:count], axes)
+        curved += rows.size
+        ref = pairs.normal_jacobians(rows, points, normal[:count], axes, compiled=False)
+        if exact:
+            np.testing.assert_array_equal(g, ref)
+        else:
+            np.testing.assert_allclose(
+                g, ref, rtol=0.0, atol=1e-8 * max(1.0, np.abs(ref).max(initial=0.0))
+            )
+    assert curved > 0
+
+
+@pytest.mark.xfail(strict=True, reason="known: the kernels' tie rule gives lambda 0.5 at m1")
+@pytest.mark.parametrize("kind", ["half_space", "plane"])
+def test_end_point_rows_of_planes_load_only_m1(full_body, kind):
+    """The m1 end-point row of a pair is a point at m1: its gradient is all on m1.
+
+    The compiled half-space and plane answer a zero-length segment with their tie rule,
+    lambda = 0.5, so segment_rows(end_points=True) splits the m1 rows' gradient half on
+    m1, half on m2 (the m2 rows are moved onto m2 and are right). Kept as it is by the
+    restructure (no change of numbers); see docs/design/obstacles.md.
+    """
+    obstacle = Obstacle((EVERY_KIND[kind],), pose={"position": [0.35, -0.25, 0.1]})
+    link_set = LinkSet(full_body, human_links(full_body, ["right_forearm"]))
+    pairs = LinkPairs(link_set, (obstacle,), [link_set.protected(obstacle)])
+    starts, ends = np.array([[0.4, -0.2, 0.3]]), np.array([[0.3, -0.3, 0.2]])
+    _, _, _, grad_a, grad_b, _ = pairs.segment_rows(starts, ends, end_points=True)
+    m1_rows = slice(len(pairs), 2 * len(pairs))
+    np.testing.assert_array_equal(grad_b[m1_rows], 0.0)
