@@ -64,8 +64,9 @@ class PairDistances:
 
         With lambda and n fixed, distance_p = n^T m(q) - const., m = (1 - lambda) m1 +
         lambda m2, so its Hessian is the kinematic curvature of the end points weighted by
-        their gradients (:func:`add_point_curvature`). Leaves out the primitive's own
-        curvature (zero on a face) and the motion of lambda (Danskin: first order only).
+        their gradients (:func:`~posture.obstacles.kernels.add_point_curvature`). Leaves
+        out the primitive's own curvature (zero on a face) and the motion of lambda
+        (Danskin: first order only).
 
         Args:
             weights: Weight of each pair, (k,) for the first k pairs; 0 skips a pair.
@@ -91,8 +92,8 @@ class LinkPairs:
 
     Pairs are ordered by obstacle, then protected link, then primitive (the rows of
     :class:`posture.obstacles.ClearanceConstraint`). Pairs with a compiled kernel
-    (:func:`posture.obstacles.primitives.kernel_code`) are answered in one call of
-    :func:`~posture.obstacles.primitives.segment_distance_rows`, the others through
+    (:func:`posture.obstacles.batch.kernel_code`) are answered in one call of
+    :func:`~posture.obstacles.batch.segment_distance_rows`, the others through
     :meth:`Obstacle.segment_distances`; the results are the same to rounding.
 
     Args:
@@ -288,7 +289,7 @@ class LinkPairs:
         """Distances of points to the primitives of compiled pairs, in one kernel call.
 
         Each point is a zero-length segment, so the results are the primitives'
-        :meth:`~posture.obstacles.primitives.Primitive.point_distance` (distance, world
+        :meth:`~posture.obstacles.primitive.Primitive.point_distance` (distance, world
         normal) to rounding.
 
         Args:
@@ -298,7 +299,7 @@ class LinkPairs:
             t: Time [s] (moving obstacles).
 
         Returns:
-            The :class:`~posture.obstacles.primitives.SegmentRows` (no capsule radius).
+            The :class:`~posture.obstacles.batch.SegmentRows` (no capsule radius).
 
         Raises:
             InvalidInput: If a pair has no compiled kernel.

@@ -18,10 +18,9 @@ link, primitive), g = (margin - d) / tolerance <= 0, with its Jacobian, in the c
 of :meth:`posture.goals.goal.Goal.constraints`.
 
 Both evaluate all their (link, primitive) pairs in one pass
-(:class:`posture.obstacles.links.LinkPairs`): the links' end points from the frames'
-Jacobians and the distances of points, spheres, planes, half-spaces and boxes in compiled
-kernels (:func:`posture.obstacles.primitives.segment_distance_rows`), about 60 us for the
-15 pairs of ``reach_into_box`` instead of 650 us pair by pair.
+(:class:`posture.obstacles.pairs.LinkPairs`: compiled kernels for points, spheres, planes,
+half-spaces and boxes, the NumPy primitives for the others); their CasADi forms are in
+:mod:`posture.obstacles.symbolic`.
 """
 
 from __future__ import annotations
@@ -137,7 +136,7 @@ class ObstaclePotential(CostTerm):
 
     Attributes:
         obstacles: The obstacles.
-        links: The capsules (default: :func:`posture.obstacles.links.human_links`).
+        links: The capsules (default: :func:`posture.obstacles.body_links.human_links`).
         time: Time [s] at which moving obstacles are placed.
         rho_min: Distance from the margin below which the barrier continues
             quadratically [m] (0: pure barrier, +inf at the margin).
@@ -303,12 +302,12 @@ class ClearanceConstraint:
     One row per (obstacle, protected link, primitive), in that order:
     g = (margin - d) / tolerance <= 0 (dimensionless; 1 means ``tolerance`` too close),
     dg/dq = -(d d/dq) / tolerance. The rows are evaluated all at once
-    (:class:`posture.obstacles.links.LinkPairs`, compiled for points, spheres, planes,
+    (:class:`posture.obstacles.pairs.LinkPairs`, compiled for points, spheres, planes,
     half-spaces and boxes).
 
     Attributes:
         obstacles: The obstacles (each with its margin, tolerance and links).
-        links: The capsules (default: :func:`posture.obstacles.links.human_links`).
+        links: The capsules (default: :func:`posture.obstacles.body_links.human_links`).
         time: Time [s] at which moving obstacles are placed.
     """
 
@@ -416,7 +415,7 @@ class ClearanceConstraint:
         Args:
             kin: Kinematics of the posture.
             ends: Append the implied rows of the links' end points (c more for the m1s,
-                c more for the m2s; :meth:`posture.obstacles.links.LinkPairs.evaluate`).
+                c more for the m2s; :meth:`posture.obstacles.pairs.LinkPairs.evaluate`).
             columns: Keep only these columns of q in the Jacobians (increasing order).
         """
         pairs = self._bound(kin).evaluate(kin, self.time, ends, columns)
@@ -432,7 +431,7 @@ class ClearanceConstraint:
     def curvature(self, state: ClearanceState, weights: np.ndarray) -> np.ndarray:
         """sum_i w_i d2 g_i / dq dq with each row's closest point and normal held, (n, n).
 
-        See :meth:`posture.obstacles.links.PairDistances.curvature`; g = (margin - d) /
+        See :meth:`posture.obstacles.pairs.PairDistances.curvature`; g = (margin - d) /
         tolerance turns the distances' curvature by -1 / tolerance. n: the columns of
         ``state``.
 
@@ -482,3 +481,13 @@ def obstacle_terms(
     potential = ObstaclePotential(obstacles=soft, links=links, weight=weight) if soft else None
     constraint = ClearanceConstraint(obstacles=hard, links=links) if hard else None
     return potential, constraint
+
+
+__all__ = [
+    "ClearanceConstraint",
+    "ClearanceState",
+    "ObstaclePotential",
+    "firas",
+    "firas_curvature",
+    "obstacle_terms",
+]

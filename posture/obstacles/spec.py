@@ -358,3 +358,13 @@ def link_from_spec(
         )
     except InvalidInput as exc:
         raise _located(exc, field, _LINK_FIELDS, source) from None
+
+
+__all__ = [
+    "PRIMITIVE_KINDS",
+    "PRIMITIVE_SIZES",
+    "link_from_spec",
+    "obstacle_from_spec",
+    "obstacles_from_specs",
+    "primitive_from_spec",
+]

@@ -30,16 +30,6 @@ from posture.obstacles.kernels import distance_curvature
 from posture.obstacles.pairs import LinkPairs
 from posture.obstacles.potentials import ObstaclePotential, firas, firas_curvature
 
-# The signed capsule-primitive distances of posture.obstacles (Khatib 1986, Appendices
-# I-III) find the closest point of a link by case analysis and, for cylinders, cones and
-# the n-ellipsoid envelopes, by a root search: they have no closed form in CasADi. The
-# IPOPT formulation therefore writes the *kinematics* of each protected link symbolically
-# (its capsule end points m1(q), m2(q), exact to every derivative) and evaluates the
-# *geometry* with the obstacle code of the other solvers (LinkPairs: compiled kernels
-# where they exist, the NumPy primitives otherwise), as a CasADi callback of the end points
-# with the analytic gradients d rho / d m1 = (1 - lambda) n, d rho / d m2 = lambda n of
-# posture.obstacles.primitives. All solvers thus hold the same distances.
-
 
 def clearance_layout(constraint: Any) -> tuple[tuple[Any, ...], tuple[tuple[int, int, int], ...]]:
     """The links and rows of a bound clearance constraint or obstacle potential.
@@ -318,16 +308,13 @@ class ClearanceRows:
         the second term only when lambda is strictly inside (0, 1) (the closest point
         moves along the link; at an end it stays there) and delta^T G delta > 0 (a link
         parallel to a face has a kink, not a curvature). G is the forward difference of
-        the analytic normal n along the obstacle frame's axes (3 point queries per row,
-        h = 1e-6 m: for the compiled primitives all rows' queries in one kernel call, as
-        zero-length segments; for the others their Python ``point_distance``). It is zero
-        inside a solid, where the normal jumps between faces, and for rows farther than
-        :data:`CURVATURE_RANGE` from their margin, whose multipliers are negligible (the
-        Hessian of the Lagrangian weighs each row's curvature by its multiplier). The
-        difference quotient amplifies the rounding of n by 1 / h: G, and so this Hessian,
-        agree between the compiled and the Python path to about 1e-10 |G|, not 1e-16. A
-        link whose axis touches the solid (within 1e-15 m: a plane it crosses, whose
-        distance is 0 to rounding) gets no curvature either.
+        the analytic normal along the obstacle frame's axes
+        (:meth:`~posture.obstacles.pairs.LinkPairs.normal_jacobians`), so the compiled
+        and NumPy paths agree to about 1e-10 |G|, not 1e-16. It is zero inside a solid,
+        where the normal jumps between faces, for a link whose axis touches the solid
+        (within 1e-15 m), and for rows farther than :data:`CURVATURE_RANGE` from their
+        margin (the Hessian of the Lagrangian weighs each row's curvature by its
+        multiplier).
 
         Args:
             ends: Stacked end points, (6 L,) [m].
