@@ -2,78 +2,26 @@
 
 from __future__ import annotations
 
-import math
-
-import coal
 import numpy as np
-import pinocchio as pin
 import pytest
-from scipy.optimize import minimize
 
 from posture.obstacles import (
     Box,
     Cone,
     Cylinder,
-    HalfSpace,
-    NCylinder,
-    NEllipsoid,
-    Plane,
-    Point,
     Primitive,
-    Sphere,
 )
-from posture.obstacles.poses import rotation_with_z
-
-ROTATION = pin.rpy.rpyToMatrix(0.3, -0.2, 0.7)
-ORIGIN = np.array([0.1, -0.2, 0.3])
-POSE = pin.SE3(ROTATION, ORIGIN)
-HALF = np.array([0.3, 0.2, 0.1])
-
-
-def _request() -> coal.DistanceRequest:
-    request = coal.DistanceRequest()
-    request.gjk_tolerance = 1e-12
-    return request
-
-
-def coal_shape(prim: Primitive) -> tuple[coal.ShapeBase, coal.Transform3s]:
-    """The coal shape and world placement of a primitive (coal's cone is centred)."""
-    if isinstance(prim, Box):
-        return coal.Box(*(2.0 * prim.half_extents)), coal.Transform3s(ROTATION, ORIGIN)
-    if isinstance(prim, Cylinder):
-        return coal.Cylinder(prim.radius, prim.length), coal.Transform3s(ROTATION, ORIGIN)
-    if isinstance(prim, Cone):
-        centre = ORIGIN + ROTATION @ np.array([0.0, 0.0, 0.5 * prim.height])
-        return coal.Cone(prim.radius, prim.height), coal.Transform3s(ROTATION, centre)
-    if isinstance(prim, Sphere):
-        return coal.Sphere(prim.radius), coal.Transform3s(ROTATION, ORIGIN)
-    raise AssertionError(prim)
-
-
-def coal_point(prim: Primitive, p: np.ndarray) -> float:
-    shape, placement = coal_shape(prim)
-    result = coal.DistanceResult()
-    point = coal.Transform3s(np.eye(3), np.asarray(p, dtype=float))
-    return coal.distance(shape, placement, coal.Sphere(0.0), point, _request(), result)
-
-
-def coal_capsule(prim: Primitive, a: np.ndarray, b: np.ndarray, radius: float) -> float:
-    shape, placement = coal_shape(prim)
-    length = float(np.linalg.norm(b - a))
-    capsule = coal.Capsule(radius, length)
-    where = coal.Transform3s(rotation_with_z(b - a), 0.5 * (a + b))
-    result = coal.DistanceResult()
-    return coal.distance(shape, placement, capsule, where, _request(), result)
-
-
-def world(p: np.ndarray) -> np.ndarray:
-    return ROTATION @ np.asarray(p, dtype=float) + ORIGIN
-
-
-BOX = Box(half_extents=HALF, pose=POSE)
-CYLINDER = Cylinder(radius=0.2, length=0.5, pose=POSE)
-CONE = Cone(radius=0.2, height=0.5, pose=POSE)
-SPHERE = Sphere(radius=0.2, pose=POSE)
+from tests.obstacles.reference import (
+    BOX,
+    CONE,
+    CYLINDER,
+    ORIGIN,
+    SPHERE,
+    coal_capsule,
+    coal_point,
+    fd_point_gradient,
+    world,
+)
 
 # (primitive, local point, expected case of Appendices I-III)
 POINT_CASES = [
@@ -229,17 +177,6 @@ def test_intersecting_segments_match_dense_sampling(prim):
 # Gradients -------------------------------------------------------------------------------
 
 
-def fd_point_gradient(prim: Primitive, p: np.ndarray, h: float = 1e-6) -> np.ndarray:
-    grad = np.zeros(3)
-    for i in range(3):
-        e = np.zeros(3)
-        e[i] = h
-        grad[i] = (prim.point_distance(p + e).distance - prim.point_distance(p - e).distance) / (
-            2 * h
-        )
-    return grad
-
-
 @pytest.mark.parametrize(("prim", "local", "case"), POINT_CASES)
 def test_point_gradient_matches_finite_differences(prim, local, case):
     p = world(local)
@@ -276,175 +213,3 @@ def test_inside_gradients_match_finite_differences():
         )
     p = world([0.02, 0.01, 0.3])  # inside the cone, nearest to the cone surface
     assert CONE.point_distance(p).gradient == pytest.approx(fd_point_gradient(CONE, p), abs=1e-7)
-
-
-def test_cone_surface_is_eq_a3_1():
-    """Eq. A3-1: rho = z sin(beta) + (sqrt(x^2 + y^2) - r) cos(beta) on the surface case."""
-    cone = Cone(radius=0.2, height=0.5)
-    beta = cone.half_angle
-    assert math.tan(beta) == pytest.approx(0.2 / 0.5)
-    x, y, z = 0.25, 0.1, 0.2
-    found = cone.point_distance([x, y, z])
-    assert found.feature == "surface"
-    expected = z * math.sin(beta) + (math.hypot(x, y) - 0.2) * math.cos(beta)
-    assert found.distance == pytest.approx(expected, abs=1e-14)
-
-
-def test_cylinder_edge_gradient_is_eq_a2_2():
-    """Eq. A2-2/A2-3: [zeta x / rho, zeta y / rho, (z - h/2) / rho], zeta = (s - r) / s."""
-    cyl = Cylinder(radius=0.2, length=0.5)
-    x, y, z = 0.3, 0.1, 0.4
-    found = cyl.point_distance([x, y, z])
-    rho = found.distance
-    s2, dz, r2 = x * x + y * y, z - 0.25, 0.04
-    zeta = (s2 + dz * dz - r2 - rho * rho) / (s2 + dz * dz + r2 - rho * rho)
-    assert found.gradient == pytest.approx([zeta * x / rho, zeta * y / rho, dz / rho], abs=1e-12)
-    # The torus equation A2-1 holds at that distance.
-    lhs = (s2 + dz * dz - r2 - rho * rho) ** 2
-    assert lhs == pytest.approx(4 * r2 * (rho * rho - dz * dz), abs=1e-14)
-
-
-# Simple primitives -----------------------------------------------------------------------
-
-
-def test_point_and_sphere_are_euclidean():
-    rng = np.random.default_rng(0)
-    centre = np.array([0.3, 0.1, -0.2])
-    point, ball = Point(pose=centre), Sphere(radius=0.1, pose=centre)
-    for _ in range(20):
-        a, b = rng.normal(size=3), rng.normal(size=3)
-        lams = np.linspace(0, 1, 20001)
-        dense = np.min(np.linalg.norm(a + lams[:, None] * (b - a) - centre, axis=1))
-        assert point.segment_distance(a, b).distance == pytest.approx(dense, abs=1e-7)
-        assert ball.segment_distance(a, b, 0.05).distance == pytest.approx(dense - 0.15, abs=1e-7)
-        p = rng.normal(size=3)
-        assert ball.point_distance(p).distance == pytest.approx(
-            np.linalg.norm(p - centre) - 0.1, abs=1e-15
-        )
-
-
-def test_half_space_and_plane():
-    floor = HalfSpace(pose={"position": [0.0, 0.0, -0.9], "axis": [0.0, 0.0, 1.0]})
-    assert floor.point_distance([0.2, 0.3, -0.5]).distance == pytest.approx(0.4)
-    assert floor.point_distance([0.2, 0.3, -1.0]).distance == pytest.approx(-0.1)
-    found = floor.segment_distance([0.0, 0.0, -0.2], [0.1, 0.0, -0.7], 0.05)
-    assert found.distance == pytest.approx(0.15) and found.lam == 1.0
-    assert found.grad_end == pytest.approx([0.0, 0.0, 1.0])
-    wall = Plane(pose={"position": [0.5, 0.0, 0.0], "axis": [1.0, 0.0, 0.0]})
-    assert wall.point_distance([0.3, 0.0, 0.0]).distance == pytest.approx(0.2)
-    assert wall.point_distance([0.8, 0.0, 0.0]).distance == pytest.approx(0.3)
-    crossing = wall.segment_distance([0.3, 0.0, 0.0], [0.9, 0.0, 0.0])
-    assert crossing.distance == pytest.approx(0.0) and crossing.lam == pytest.approx(1.0 / 3.0)
-    assert crossing.normal == pytest.approx([-1.0, 0.0, 0.0])  # back to the start's side
-
-
-# Envelopes (eqs. 21-22) ------------------------------------------------------------------
-
-
-def _envelope_reference(prim, p: np.ndarray, rng: np.random.Generator) -> float:
-    """Distance by SLSQP on the implicit surface, from several sampled starts."""
-    axes, exps = prim._axes()
-
-    def implicit(y):
-        return np.sum(np.abs(y / axes) ** exps) - 1.0
-
-    best = math.inf
-    for _ in range(6):
-        u = rng.normal(size=3)
-        y0 = u / (implicit(u) + 1.0) ** (1.0 / exps.max())
-        res = minimize(
-            lambda y: np.sum((y - p) ** 2),
-            y0,
-            jac=lambda y: 2 * (y - p),
-            constraints=[{"type": "eq", "fun": implicit}],
-            method="SLSQP",
-            options={"ftol": 1e-15, "maxiter": 500},
-        )
-        if res.success and abs(implicit(res.x)) < 1e-9:
-            best = min(best, math.sqrt(res.fun))
-    return best
-
-
-@pytest.mark.parametrize(
-    "prim",
-    [NEllipsoid(half_extents=[0.3, 0.2, 0.1], n=4), NCylinder(radii=[0.2, 0.1], half_length=0.3)],
-    ids=["n_ellipsoid", "n_cylinder"],
-)
-def test_envelope_distance_matches_constrained_optimisation(prim):
-    rng = np.random.default_rng(5)
-    checked = 0
-    while checked < 6:
-        p = 0.4 * rng.normal(size=3)
-        found = prim.point_distance(p)
-        if found.feature == "inside":
-            continue
-        assert found.distance == pytest.approx(_envelope_reference(prim, p, rng), abs=1e-7)
-        assert found.gradient == pytest.approx(fd_point_gradient(prim, p), abs=1e-6)
-        checked += 1
-
-
-def test_n_ellipsoid_with_n_1_is_coal_ellipsoid():
-    prim = NEllipsoid(half_extents=[0.3, 0.2, 0.1], n=1, pose=POSE)
-    shape = coal.Ellipsoid(0.3, 0.2, 0.1)
-    rng = np.random.default_rng(2)
-    for _ in range(10):
-        p = ORIGIN + 0.5 * rng.normal(size=3)
-        found = prim.point_distance(p)
-        if found.distance <= 1e-3:
-            continue
-        result = coal.DistanceResult()
-        expected = coal.distance(
-            shape,
-            coal.Transform3s(ROTATION, ORIGIN),
-            coal.Sphere(0.0),
-            coal.Transform3s(np.eye(3), p),
-            _request(),
-            result,
-        )
-        assert found.distance == pytest.approx(expected, abs=1e-7)
-
-
-def test_n_ellipsoid_tends_to_the_box():
-    """Eq. 21 lies between the box scaled by 3^(-1/2n) and the box, so it tends to it."""
-    p = world([0.5, 0.35, 0.2])
-    box = BOX.point_distance(p).distance
-    ns = (2, 4, 16, 64)
-    errors = [
-        NEllipsoid(half_extents=HALF, n=n, pose=POSE).point_distance(p).distance - box for n in ns
-    ]
-    assert errors == sorted(errors, reverse=True)
-    for n, err in zip(ns, errors, strict=True):
-        assert 0.0 <= err <= (1.0 - 3.0 ** (-1.0 / (2 * n))) * np.linalg.norm(HALF) + 1e-12
-    assert errors[-1] < 0.003
-
-
-def test_envelope_segments_and_inside_estimate():
-    prim = NCylinder(radii=[0.2, 0.1], half_length=0.3, n=4)
-    a, b = np.array([0.5, 0.3, 0.2]), np.array([-0.4, 0.35, -0.1])
-    found = prim.segment_distance(a, b)
-    lams = np.linspace(0, 1, 2001)
-    dense = min(prim.point_distance(a + s * (b - a)).distance for s in lams)
-    assert found.distance <= dense + 1e-12
-    assert found.distance == pytest.approx(dense, abs=1e-6)
-    # Inside, the depth estimate never exceeds the true depth (1-Lipschitz, zero on the
-    # surface): checked against the shortest exit along 200 directions (>= the depth).
-    for local in ([0.05, 0.02, 0.1], [0.0, 0.0, 0.0], [0.15, 0.0, 0.25]):
-        inside = prim.point_distance(local)
-        assert inside.feature == "inside" and inside.distance < 0.0
-        assert -inside.distance <= -_ray_exit(prim, np.array(local)) + 1e-9
-
-
-def _ray_exit(prim, p: np.ndarray) -> float:
-    """Minus the smallest distance to the surface along 200 directions (an upper bound)."""
-    rng = np.random.default_rng(0)
-    axes, exps = prim._axes()
-    best = math.inf
-    for u in rng.normal(size=(200, 3)):
-        u /= np.linalg.norm(u)
-        lo, hi = 0.0, 1.0
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            inside = np.sum(np.abs((p + mid * u) / axes) ** exps) <= 1.0
-            lo, hi = (mid, hi) if inside else (lo, mid)
-        best = min(best, lo)
-    return -best
