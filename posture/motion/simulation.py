@@ -42,8 +42,9 @@ from posture.humans import Human, Kinematics
 from posture.motion.operational import firas_stiffness, kinetic_energy_matrix, stable_rho_min
 from posture.motion.settings import MotionSettings
 from posture.motion.trajectory import Trajectory
+from posture.obstacles.body_links import default_links
 from posture.obstacles.compound import Obstacle
-from posture.obstacles.links import Link, LinkSet, default_links
+from posture.obstacles.links import Link, LinkSet
 from posture.obstacles.potentials import firas
 
 #: Largest number of evaluations of one servo step's torques (:meth:`_Simulation._servo`).
