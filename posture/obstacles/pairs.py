@@ -276,10 +276,12 @@ class LinkPairs:
                     grad_b[r + k * count] = 0.0
         rows = self.link_row
         if end_points:
-            # The end-point rows are zero-length segments at m1 (lambda 0) and at m2 (whose
-            # gradient belongs to m2's Jacobian: lambda 1).
+            # The end-point rows are zero-length segments at m1 (lambda 0: the whole gradient
+            # on m1, whatever a kernel's tie rule split) and at m2 (lambda 1: all on m2).
             lam[count : 2 * count] = 0.0
             lam[2 * count :] = 1.0
+            grad_a[count : 2 * count] += grad_b[count : 2 * count]
+            grad_b[count : 2 * count] = 0.0
             grad_b[2 * count :] += grad_a[2 * count :]
             grad_a[2 * count :] = 0.0
             rows = self._link_row3

@@ -201,15 +201,12 @@ def test_dispatcher_rows_are_the_numpy_primitives(full_body, kind):
     assert curved > 0
 
 
-@pytest.mark.xfail(strict=True, reason="known: the kernels' tie rule gives lambda 0.5 at m1")
 @pytest.mark.parametrize("kind", ["half_space", "plane"])
 def test_end_point_rows_of_planes_load_only_m1(full_body, kind):
     """The m1 end-point row of a pair is a point at m1: its gradient is all on m1.
 
     The compiled half-space and plane answer a zero-length segment with their tie rule,
-    lambda = 0.5, so segment_rows(end_points=True) splits the m1 rows' gradient half on
-    m1, half on m2 (the m2 rows are moved onto m2 and are right). Kept as it is by the
-    restructure (no change of numbers); see docs/design/obstacles.md.
+    lambda = 0.5; segment_rows(end_points=True) moves the whole gradient onto m1.
     """
     obstacle = Obstacle((EVERY_KIND[kind],), pose={"position": [0.35, -0.25, 0.1]})
     link_set = LinkSet(full_body, human_links(full_body, ["right_forearm"]))
