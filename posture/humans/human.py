@@ -21,6 +21,7 @@ import pinocchio as pin
 from posture.exceptions import FrameNotFound, HumanModelError, InvalidInput, JointNotFound
 from posture.humans.kinematics import Kinematics
 from posture.validation import finite_number as _finite
+from posture.workspace import ThreadData
 
 __all__ = ["Human"]
 
@@ -42,7 +43,7 @@ class Human:
     Attributes:
         name: Model name (``"full_body"``, ``"iowa15"``, a file stem).
         model: The Pinocchio model.
-        data: Its Pinocchio data (one per human; not thread-safe).
+        data: Its Pinocchio data, one per thread (what :class:`Kinematics` reads).
         joint_names: Joint names in q order.
         neutral: Neutral posture q_N (Mi et al. 2004), shape (nq,).
         weights_below: Discomfort weight of each joint for q - q_N < 0, (nq,).
@@ -76,13 +77,13 @@ class Human:
                 )
         self.name = name
         self.model = model
-        self.data = model.createData()
+        self._data = ThreadData(model)
         # Held by every solve of this human (posture.solvers.locking.serialised): its
         # solves share data, solver_data and solver_cache, so threads take turns.
         self.solver_lock = threading.RLock()
         # The convenience queries below use their own data, so that they never invalidate
         # a live Kinematics.
-        self._query = model.createData()
+        self._queries = ThreadData(model)
         self.description = description
         self.segment_map = segment_map
         self.body = body if body is not None else getattr(segment_map, "reference", None)
@@ -116,6 +117,15 @@ class Human:
         return f"Human(name={self.name!r}, nq={self.nq}{body})"
 
     # Model facts --------------------------------------------------------------------------
+
+    @property
+    def data(self) -> pin.Data:
+        """This thread's Pinocchio data of the model."""
+        return self._data.get()
+
+    @property
+    def _query(self) -> pin.Data:
+        return self._queries.get()
 
     @property
     def nq(self) -> int:

@@ -24,8 +24,9 @@ class Kinematics:
     """Forward kinematics and frame Jacobians of one posture of one human.
 
     Computed once per posture and shared by every goal and cost term evaluated at it. It
-    reads the human's Pinocchio ``Data``, so it is valid until the next :class:`Kinematics`
-    of the same human is built (one evaluation at a time per human, as in Pinocchio).
+    reads the human's Pinocchio ``Data`` of this thread, so it is valid until the next
+    :class:`Kinematics` of the same human is built in the same thread (threads each have
+    their own data).
 
     Attributes:
         human: The human.
@@ -36,6 +37,7 @@ class Kinematics:
         self.human = human
         self.q = q
         model, data = human.model, human.data
+        self._data = data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         self._jacobians: dict[int, np.ndarray] = {}
@@ -43,12 +45,12 @@ class Kinematics:
     def position(self, frame: str | int) -> np.ndarray:
         """Frame origin in the world frame, shape (3,) [m]."""
         fid = frame if isinstance(frame, int) else self.human.frame_id(frame)
-        return self.human.data.oMf[fid].translation
+        return self._data.oMf[fid].translation
 
     def rotation(self, frame: str | int) -> np.ndarray:
         """Frame orientation in the world frame (columns are the frame axes), (3, 3)."""
         fid = frame if isinstance(frame, int) else self.human.frame_id(frame)
-        return self.human.data.oMf[fid].rotation
+        return self._data.oMf[fid].rotation
 
     def jacobian(self, frame: str | int) -> np.ndarray:
         """Frame Jacobian [linear; angular] at the frame origin, world axes, (6, nv).
@@ -60,9 +62,7 @@ class Kinematics:
         fid = frame if isinstance(frame, int) else self.human.frame_id(frame)
         jac = self._jacobians.get(fid)
         if jac is None:
-            jac = pin.getFrameJacobian(
-                self.human.model, self.human.data, fid, pin.LOCAL_WORLD_ALIGNED
-            )
+            jac = pin.getFrameJacobian(self.human.model, self._data, fid, pin.LOCAL_WORLD_ALIGNED)
             self._jacobians[fid] = jac
         return jac
 

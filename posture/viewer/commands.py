@@ -98,13 +98,15 @@ def view_command(
         what += f", study {study}"
     if motion is not None:
         what += f", motion {motion}"
-    sys.stdout.write(f"posture viewer: {app.url}  ({what}; Ctrl-C to stop)\n")
-    if not app.local_only:
-        sys.stderr.write(
-            f"warning: listening on {host}: anyone who can reach this machine can use the viewer\n"
-        )
-    sys.stdout.flush()
     try:
+        # Inside the try: a Ctrl-C right after the address is printed still stops cleanly.
+        sys.stdout.write(f"posture viewer: {app.url}  ({what}; Ctrl-C to stop)\n")
+        if not app.local_only:
+            sys.stderr.write(
+                f"warning: listening on {host}: anyone who can reach this machine can use the "
+                "viewer\n"
+            )
+        sys.stdout.flush()
         app.wait()
     except KeyboardInterrupt:
         pass
