@@ -49,7 +49,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from posture.casadi_model import SymbolicKinematics, require_casadi
 from posture.costs import (
     DexterityCost,
     DiscomfortCost,
@@ -73,6 +72,7 @@ from posture.goals.goal import Goal
 from posture.jit import jit as _jit
 from posture.obstacles.links import LinkPairs
 from posture.obstacles.potentials import ObstaclePotential, firas, firas_curvature
+from posture.solvers.ipopt.kinematics import SymbolicKinematics, require_casadi
 
 if TYPE_CHECKING:  # pragma: no cover
     import casadi

@@ -34,14 +34,10 @@ import numpy as np
 
 from posture.exceptions import InvalidInput, SolverError
 from posture.result import Result
-from posture.solvers.ipopt import (
-    TaskNLP,
-    _hard_reached,
-    _ipopt_options,
-    _result,
-    _validate,
-    task_nlp,
-)
+from posture.solvers.ipopt.monitor import hard_reached
+from posture.solvers.ipopt.nlp import TaskNLP, task_nlp
+from posture.solvers.ipopt.options import IpoptOptions, nlpsol_options
+from posture.solvers.ipopt.strategies import ipopt_result
 from posture.solvers.locking import serialised
 from posture.task import Task
 
@@ -79,7 +75,7 @@ def objective_names(task: Task) -> tuple[str, ...]:
 class _Scalarised:
     """min sum_i w_i (f_i - u_i) / s_i s.t. f_i <= bound_i, hard goals, linear constraints."""
 
-    def __init__(self, task: Task, names: Sequence[str], settings: Mapping[str, Any]):
+    def __init__(self, task: Task, names: Sequence[str], settings: IpoptOptions):
         nlp = task_nlp(task)
         ca = nlp._ca
         valid = objective_names(task)
@@ -115,7 +111,7 @@ class _Scalarised:
             f += nlp.soft
         g, lbg, ubg = nlp.constraints(self.mode)
         self.lbg, self.ubg = np.concatenate([lbg, np.full(k, -np.inf)]), ubg
-        options = _ipopt_options(settings)
+        options = nlpsol_options(settings)
         key = "mo_" + "_".join(self.names)
         self.solver = nlp.solver(
             key,
@@ -124,7 +120,7 @@ class _Scalarised:
             mode=self.mode,
             extra=ca.vertcat(w, u, s),
             options=options,
-            compile=bool(settings["compile"]),
+            compile=settings.compile,
         )
         x_all = ca.vertcat(nlp.x, nlp.slacks(self.mode))
         self._values = nlp.function("values", [x_all, nlp.p], [self.values_expr])
@@ -147,19 +143,17 @@ class _Scalarised:
         extra = np.concatenate([weights, utopia, scale])
         # Hard obstacles: their clearance rows follow (TaskNLP.solver appends them).
         lbg, ubg = self.nlp.with_clearance(self.lbg, np.concatenate([self._ubg_base, ub]))
-        # The NLP serves every human of this model (posture.solvers.locking): one solve at a
-        # time, with this task's obstacles bound.
-        with self.nlp.lock:
-            self.nlp.bind(self.task)
-            out = self.solver(
-                x0=start,
-                p=np.concatenate([p, extra]),
-                lbx=self.lbx,
-                ubx=self.ubx,
-                lbg=lbg,
-                ubg=ubg,
-            )
-            stats = self.solver.stats()
+        # The NLP is this thread's (posture.solvers.ipopt.state): bind this task's obstacles.
+        self.nlp.bind(self.task)
+        out = self.solver(
+            x0=start,
+            p=np.concatenate([p, extra]),
+            lbx=self.lbx,
+            ubx=self.ubx,
+            lbg=lbg,
+            ubg=ubg,
+        )
+        stats = self.solver.stats()
         xs = np.array(out["x"], dtype=float).reshape(-1)
         lo, hi = self.nlp.bounds()
         n = self.nlp.active.size
@@ -176,7 +170,7 @@ class _Scalarised:
 def _setup(
     task: Task, names: Sequence[str] | None, q0: Any, options: Mapping[str, Any]
 ) -> tuple[_Scalarised, np.ndarray, np.ndarray, np.ndarray]:
-    settings = _validate(dict(options))
+    settings = IpoptOptions.from_mapping(options)
     names = tuple(names) if names is not None else objective_names(task)
     problem = _Scalarised(task, names, settings)
     nlp = problem.nlp
@@ -202,11 +196,11 @@ def _as_result(
     info: dict[str, Any],
 ) -> Result:
     ev = task.evaluate(nlp.full(x, q0))
-    ok = _hard_reached(ev)
+    ok = hard_reached(ev)
     status = (
         "converged" if ok and info.get("success", True) else ("infeasible" if not ok else "failed")
     )
-    return _result(task, ev, iterations, time.perf_counter() - t0, status, info)
+    return ipopt_result(task, ev, iterations, time.perf_counter() - t0, status, info)
 
 
 # Normalisation ----------------------------------------------------------------------------
@@ -611,7 +605,7 @@ def pareto_front(
         q = problem.nlp.full(x, start)
         values.append(vals)
         postures.append(q)
-        reached.append(_hard_reached(task.evaluate(q)) and info["success"])
+        reached.append(hard_reached(task.evaluate(q)) and info["success"])
         iterations.append(info["iterations"])
     if not values:  # pragma: no cover - the lattice always has points
         raise SolverError("internal error: empty Pareto sweep")

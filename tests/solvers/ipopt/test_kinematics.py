@@ -1,4 +1,4 @@
-"""Symbolic kinematics in CasADi against Pinocchio's numbers (posture.casadi_model)."""
+"""Symbolic kinematics in CasADi against Pinocchio's numbers (posture.solvers.ipopt.kinematics)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from tests.utils import one_dof_chain
 
 ca = pytest.importorskip("casadi", reason="method 'ipopt' is an optional extra (posture[ipopt])")
 
-from posture.casadi_model import (  # noqa: E402
+from posture.solvers.ipopt.kinematics import (  # noqa: E402
     SymbolicKinematics,
     compile_nlpsol,
     compiler_available,

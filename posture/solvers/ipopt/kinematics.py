@@ -7,7 +7,7 @@ free-flyer), the joint placements, the frames, the masses and the centres of mas
 it builds frame placements, the centre of mass, the potential energy, the generalized
 gravity and static torques, and frame Jacobians by automatic differentiation, which the
 IPOPT formulations of :mod:`posture.solvers.ipopt` use (Mi et al. 2004, "Real-Time
-Algorithm"), and which ``tests/test_casadi_model.py`` checks against Pinocchio to 1e-10.
+Algorithm"); they agree with Pinocchio to 1e-10.
 
 Forward kinematics follows Pinocchio exactly,
 
@@ -35,6 +35,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -72,6 +73,10 @@ SUPPORTED_JOINTS = (
 )
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+# CasADi's code generators write into the working directory, which is one per process:
+# threads that generate code take turns (a build step, not a solve).
+_WORKING_DIRECTORY = threading.Lock()
 
 
 def require_casadi() -> Any:
@@ -546,13 +551,13 @@ def _compiled_library(
     folder.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         source = Path(tmp) / f"{name}.c"
-        cwd = os.getcwd()
-        try:
-            # CasADi's code generators write into the working directory.
-            os.chdir(tmp)
-            generate(source.name)
-        finally:
-            os.chdir(cwd)
+        with _WORKING_DIRECTORY:
+            cwd = os.getcwd()
+            try:
+                os.chdir(tmp)
+                generate(source.name)
+            finally:
+                os.chdir(cwd)
         text = source.read_bytes()
         digest = hashlib.sha256(text + " ".join(flags).encode() + ca.__version__.encode())
         library = folder / f"{name}_{digest.hexdigest()[:20]}.so"

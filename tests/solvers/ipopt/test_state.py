@@ -1,0 +1,113 @@
+"""Per-thread state (posture.solvers.ipopt.state): the NLP cache, threads on one human."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from posture import Task
+from posture.humans import Human, load_human
+
+ca = pytest.importorskip("casadi", reason="method 'ipopt' is an optional extra (posture[ipopt])")
+
+from posture.solvers.ipopt import (  # noqa: E402
+    solve_ipopt,
+    task_nlp,
+)
+from posture.solvers.ipopt.state import thread_task  # noqa: E402
+from tests.solvers.ipopt.common import (  # noqa: E402
+    _reach,
+)
+
+
+def test_nlp_is_built_once_per_structure_and_warm_starts(full_body, targets) -> None:
+    first, second = _reach(full_body, targets[0]), _reach(full_body, targets[1])
+    assert task_nlp(first) is task_nlp(second)
+    again = _reach(load_human("full_body"), targets[0])  # same model content, new object
+    assert task_nlp(again) is task_nlp(first)
+    # Without the reaching start, which makes cold starts nearly as short as warm ones.
+    cold = solve_ipopt(first, first.initial, initial_guess=False)
+    warm = solve_ipopt(first, cold.q, initial_guess=False)
+    assert warm.iterations < cold.iterations
+    assert warm.objective == pytest.approx(cold.objective, rel=1e-6)
+
+
+def _in_thread(function):  # noqa: ANN001, ANN202 - a test helper
+    out: list = []
+    worker = threading.Thread(target=lambda: out.append(function()))
+    worker.start()
+    worker.join()
+    return out[0]
+
+
+def test_each_thread_has_its_own_nlp_and_pinocchio_data(full_body: Human, targets) -> None:
+    task = _reach(full_body, targets[0])
+    assert task_nlp(task) is task_nlp(task)
+    assert _in_thread(lambda: task_nlp(task)) is not task_nlp(task)
+    twin = thread_task(task)
+    assert twin.human is thread_task(task).human  # one twin per thread and human
+    assert twin.human is not full_body and twin.human.model is full_body.model
+    assert twin.goals is task.goals and twin.bound_costs is task.bound_costs
+    datas = [v for v in vars(twin.human).values() if isinstance(v, pin.Data)]
+    assert datas and all(d is not full_body.data for d in datas)
+    assert _in_thread(lambda: thread_task(task).human) is not twin.human
+    np.testing.assert_array_equal(twin.evaluate(task.initial).q, task.evaluate(task.initial).q)
+
+
+def _outcome(task: Task, strategy: str) -> tuple[np.ndarray, str, int]:
+    result = solve_ipopt(task, task.initial, strategy=strategy)
+    return result.q, result.status, result.iterations
+
+
+def test_threads_on_one_human_give_exactly_the_serial_results(full_body: Human) -> None:
+    # Reach targets with two strategies, and a task with hard obstacles (NumPy callbacks
+    # in the NLP): 4 threads at once on one loaded human, each in another order.
+    base = _reach(full_body, np.array([0.35, -0.25, 0.15]))
+    jobs = [
+        (base.with_goal_target(0, [0.35 + 0.03 * k, -0.25 + 0.02 * k, 0.15]), strategy)
+        for k in range(3)
+        for strategy in ("constrained", "weighted")
+    ]
+    shelf = Task.from_toml("reach_past_shelf_edge")
+    jobs.append(
+        (shelf.with_goal_target(0, shelf.goals[0].target + [0.0, 0.01, 0.0]), "constrained")
+    )
+    serial = [_outcome(task, strategy) for task, strategy in jobs]
+    found: dict[tuple[int, int], tuple[np.ndarray, str, int]] = {}
+    errors: list[BaseException] = []
+
+    def work(worker: int) -> None:
+        try:
+            order = list(range(len(jobs)))
+            order = order[worker:] + order[:worker]
+            for k in order:
+                found[(worker, k)] = _outcome(*jobs[k])
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(w,)) for w in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert not errors, errors
+    assert len(found) == 4 * len(jobs)
+    for (_, k), (q, status, iterations) in found.items():
+        np.testing.assert_array_equal(q, serial[k][0])
+        assert (status, iterations) == serial[k][1:]
+
+
+def test_a_solve_does_not_take_the_humans_lock(full_body: Human, targets) -> None:
+    lock = getattr(full_body, "solver_lock", None)
+    if lock is None:  # pragma: no cover - humans without a lock
+        pytest.skip("the human keeps no solver lock")
+    task = _reach(full_body, targets[2])
+    done: list = []
+    with lock:  # held here: a solve that waited for it would not finish below
+        worker = threading.Thread(target=lambda: done.append(solve_ipopt(task, task.initial)))
+        worker.start()
+        worker.join(timeout=120.0)
+        assert done and done[0].reached
