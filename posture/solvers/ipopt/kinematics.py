@@ -1,13 +1,11 @@
 r"""Symbolic kinematics of a Pinocchio model in CasADi, and compiled evaluation.
 
-The PyPI ``pin`` wheel is built without ``pinocchio.casadi``, so this module translates a
-loaded :class:`pinocchio.Model` into CasADi ``SX`` expressions itself: the joint models
-(revolute about x, y, z or an unaligned axis, prismatic along x, y, z or an unaligned axis,
-free-flyer), the joint placements, the frames, the masses and the centres of mass. From them
-it builds frame placements, the centre of mass, the potential energy, the generalized
-gravity and static torques, and frame Jacobians by automatic differentiation, which the
-IPOPT formulations of :mod:`posture.solvers.ipopt` use (Mi et al. 2004, "Real-Time
-Algorithm"); they agree with Pinocchio to 1e-10.
+The PyPI ``pin`` wheel has no ``pinocchio.casadi``, so this module writes a loaded
+:class:`pinocchio.Model` (revolute and prismatic joints on any axis, free-flyer; placements,
+frames, masses, centres of mass) as CasADi ``SX``: frame placements, centre of mass,
+potential energy, gravity and static torques, and frame Jacobians by automatic
+differentiation, for the IPOPT formulations of :mod:`posture.solvers.ipopt` (Mi et al.
+2004); they agree with Pinocchio to 1e-10.
 
 Forward kinematics follows Pinocchio exactly,
 

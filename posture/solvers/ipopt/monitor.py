@@ -15,15 +15,12 @@ from __future__ import annotations
 import functools
 import weakref
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from posture.solvers.ipopt.kinematics import require_casadi
 from posture.task import Evaluation, Task
-
-if TYPE_CHECKING:  # pragma: no cover
-    from posture.solvers.ipopt.nlp import TaskNLP
 
 __all__ = [
     "STALL_ITERATIONS",
@@ -63,11 +60,12 @@ def violation(task: Task, ev: Evaluation) -> float:
 class IterateMonitor:
     """The best iterate of an IPOPT run with soft obstacles, by :func:`rank`.
 
-    Active only within a run of a monitored phase (:func:`posture.solvers.ipopt.phases.run`),
-    for the task bound by :meth:`bind`; one per :class:`TaskNLP` (one per thread).
+    Active only within a run of a monitored phase (:meth:`posture.solvers.ipopt.phases.Phase.run`),
+    for the task bound by :meth:`bind`; one per :class:`~posture.solvers.ipopt.nlp.TaskNLP`
+    (``nlp``, held by a weak reference), so one per thread.
     """
 
-    def __init__(self, nlp: TaskNLP):
+    def __init__(self, nlp: Any):
         self._nlp = weakref.ref(nlp)
         self.task: Task | None = None
         self.q0: np.ndarray | None = None

@@ -95,6 +95,7 @@ WARM_START_OPTIONS = MappingProxyType(
 )
 
 _STATE_KEYS = frozenset({"phase", "x", "lam_x", "lam_g"})
+_NO_IPOPT_OPTIONS: Mapping[str, Any] = MappingProxyType({})
 
 
 def _integer(value: Any) -> bool:
@@ -152,13 +153,14 @@ class IpoptOptions:
     linear_solver: str = "mumps"
     initial_guess: bool = True
     print_level: int = 0
-    ipopt_options: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+    ipopt_options: Mapping[str, Any] = field(default_factory=lambda: _NO_IPOPT_OPTIONS)
     warm_start: Result | Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = _checked(f.name, getattr(self, f.name), "options")
-            object.__setattr__(self, f.name, value)
+        for name, check in _CHECKS.items():
+            value = getattr(self, name)
+            if value is not _DEFAULTS.get(name, self):  # the defaults are valid
+                object.__setattr__(self, name, check(value, f"options.{name}"))
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any], field: str = "options") -> IpoptOptions:
@@ -174,14 +176,15 @@ class IpoptOptions:
         """
         if not isinstance(values, Mapping):
             raise InvalidInput(f"{field}: expected a table of options, got {values!r}")
-        names = {f.name for f in dataclasses.fields(cls)}
-        for name in values:
-            if name not in names:
+        checked = {}
+        for name, value in values.items():
+            check = _CHECKS.get(name)
+            if check is None:
                 raise InvalidInput(
                     f"{field}.{name}: unknown option for method 'ipopt'; valid: "
-                    + ", ".join(sorted(names))
+                    + ", ".join(sorted(_CHECKS))
                 )
-        checked = {name: _checked(name, value, field) for name, value in values.items()}
+            checked[name] = check(value, f"{field}.{name}")
         return cls(**checked)
 
     def replace(self, **values: Any) -> IpoptOptions:
@@ -190,64 +193,100 @@ class IpoptOptions:
         return type(self).from_mapping({**current, **values})
 
 
-def _checked(name: str, value: Any, field: str) -> Any:
-    """``value`` of option ``name``, checked (and normalised); InvalidInput if it is bad."""
-    path = f"{field}.{name}"
-    if name == "strategy":
-        if not isinstance(value, str) or value not in STRATEGIES:
-            raise InvalidInput(f"{path}: {value!r} is not one of {', '.join(STRATEGIES)}")
+def _choice(choices: tuple[str, ...]) -> Any:
+    def check(value: Any, path: str) -> str:
+        if not isinstance(value, str) or value not in choices:
+            raise InvalidInput(f"{path}: {value!r} is not one of {', '.join(choices)}")
         return value
-    if name == "hessian":
-        if not isinstance(value, str) or value not in HESSIANS:
-            raise InvalidInput(f"{path}: {value!r} is not one of {', '.join(HESSIANS)}")
-        return value
-    if name in ("max_iterations", "starts"):
-        if not _integer(value) or value < 1:
-            raise InvalidInput(f"{path}: expected an integer >= 1, got {value!r}")
-        return int(value)
-    if name == "seed":
-        if not _integer(value) or value < 0:
-            raise InvalidInput(f"{path}: expected an integer >= 0, got {value!r}")
-        return int(value)
-    if name == "print_level":
-        if not _integer(value) or not 0 <= value <= 12:
-            raise InvalidInput(f"{path}: expected an integer from 0 to 12, got {value!r}")
-        return int(value)
-    if name in ("tolerance", "distance_weight"):
-        if not _number(value) or not (value > 0 and math.isfinite(value)):
-            raise InvalidInput(f"{path}: expected a finite number > 0, got {value!r}")
-        return float(value)
-    if name == "initial_guess":
-        if not isinstance(value, (bool, np.bool_)):
-            raise InvalidInput(f"{path}: expected true or false, got {value!r}")
-        return bool(value)
-    if name == "compile":
-        if isinstance(value, (bool, np.bool_)):
-            return bool(value)
-        if value == "auto" and isinstance(value, str):
-            return compiler_available() is not None
-        raise InvalidInput(f"{path}: expected true, false or 'auto', got {value!r}")
-    if name == "linear_solver":
-        if not isinstance(value, str) or not value:
-            raise InvalidInput(f"{path}: expected the name of a linear solver, got {value!r}")
-        return value
-    if name == "ipopt_options":
-        if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
-            raise InvalidInput(
-                f"{path}: expected a table of IPOPT options (name -> value), got {value!r}"
-            )
-        return value if isinstance(value, MappingProxyType) else MappingProxyType(dict(value))
-    if name == "warm_start":
-        if value is None or isinstance(value, Result):
-            return value
-        if not isinstance(value, Mapping) or not _STATE_KEYS <= set(value):
-            raise InvalidInput(
-                f"{path}: expected a Result of method 'ipopt' (or its info['ipopt_state']), "
-                f"got {type(value).__name__}"
-            )
-        return value
-    raise InvalidInput(f"{path}: unknown option for method 'ipopt'")  # pragma: no cover
 
+    return check
+
+
+def _integer_at_least(low: int) -> Any:
+    def check(value: Any, path: str) -> int:
+        if not _integer(value) or value < low:
+            raise InvalidInput(f"{path}: expected an integer >= {low}, got {value!r}")
+        return int(value)
+
+    return check
+
+
+def _print_level(value: Any, path: str) -> int:
+    if not _integer(value) or not 0 <= value <= 12:
+        raise InvalidInput(f"{path}: expected an integer from 0 to 12, got {value!r}")
+    return int(value)
+
+
+def _positive(value: Any, path: str) -> float:
+    if not _number(value) or not (value > 0 and math.isfinite(value)):
+        raise InvalidInput(f"{path}: expected a finite number > 0, got {value!r}")
+    return float(value)
+
+
+def _flag(value: Any, path: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise InvalidInput(f"{path}: expected true or false, got {value!r}")
+    return bool(value)
+
+
+def _compile(value: Any, path: str) -> bool:
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, str) and value == "auto":
+        return compiler_available() is not None
+    raise InvalidInput(f"{path}: expected true, false or 'auto', got {value!r}")
+
+
+def _name(value: Any, path: str) -> str:
+    if not isinstance(value, str) or not value:
+        raise InvalidInput(f"{path}: expected the name of a linear solver, got {value!r}")
+    return value
+
+
+def _table(value: Any, path: str) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
+        raise InvalidInput(
+            f"{path}: expected a table of IPOPT options (name -> value), got {value!r}"
+        )
+    return value if isinstance(value, MappingProxyType) else MappingProxyType(dict(value))
+
+
+def _warm_start(value: Any, path: str) -> Any:
+    if value is None or isinstance(value, Result):
+        return value
+    if not isinstance(value, Mapping) or not _STATE_KEYS <= set(value):
+        raise InvalidInput(
+            f"{path}: expected a Result of method 'ipopt' (or its info['ipopt_state']), "
+            f"got {type(value).__name__}"
+        )
+    return value
+
+
+# Each option's check: (value, field path) -> the value, normalised; InvalidInput if bad.
+_CHECKS: dict[str, Any] = {
+    "strategy": _choice(STRATEGIES),
+    "max_iterations": _integer_at_least(1),
+    "starts": _integer_at_least(1),
+    "seed": _integer_at_least(0),
+    "tolerance": _positive,
+    "distance_weight": _positive,
+    "hessian": _choice(HESSIANS),
+    "compile": _compile,
+    "linear_solver": _name,
+    "initial_guess": _flag,
+    "print_level": _print_level,
+    "ipopt_options": _table,
+    "warm_start": _warm_start,
+}
+
+
+# The default of each option (valid: not checked again).
+_DEFAULTS: dict[str, Any] = {
+    **{f.name: f.default for f in dataclasses.fields(IpoptOptions)},
+    "ipopt_options": _NO_IPOPT_OPTIONS,
+}
+if set(_CHECKS) != {f.name for f in dataclasses.fields(IpoptOptions)}:  # pragma: no cover
+    raise AssertionError("every field of IpoptOptions needs its check")
 
 #: The defaults of :class:`IpoptOptions`, by option name.
 DEFAULT_OPTIONS: Mapping[str, Any] = MappingProxyType(

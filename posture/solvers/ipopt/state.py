@@ -82,6 +82,7 @@ def thread_task(task: Task) -> Task:
     twin, so :meth:`Task.evaluate` and the compiled predictor write into this thread's
     Pinocchio data.
     """
-    twin = copy.copy(task)
+    twin = object.__new__(type(task))  # copy.copy, without its reduce protocol (~4x)
+    vars(twin).update(vars(task))
     object.__setattr__(twin, "human", _thread_human(task.human))
     return twin
