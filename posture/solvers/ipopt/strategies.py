@@ -302,7 +302,7 @@ def solve_once(
     """One start of a strategy: the final run, total iterations, and a log per phase.
 
     With obstacles, ``constrained`` and ``weighted`` first solve the obstacle-free
-    problem (compiled if asked, a few milliseconds). If its posture keeps every margin of
+    problem (compiled if asked). If its posture keeps every margin of
     the hard obstacles and leaves every protected link beyond rho_0 of the soft ones, it
     is a solution of the full problem (the clearance rows are inactive there, with zero
     multipliers, and the potentials are zero, the least they can be, so a local minimum

@@ -17,6 +17,7 @@ from posture.solvers.ipopt import (  # noqa: E402
     solve_ipopt,
     task_nlp,
 )
+from posture.solvers.ipopt.kinematics import compiler_available  # noqa: E402
 from posture.solvers.ipopt.state import thread_task  # noqa: E402
 from tests.solvers.ipopt.common import (  # noqa: E402
     _reach,
@@ -111,3 +112,25 @@ def test_a_solve_does_not_take_the_humans_lock(full_body: Human, targets) -> Non
         worker.start()
         worker.join(timeout=120.0)
         assert done and done[0].reached
+
+
+@pytest.mark.skipif(compiler_available() is None, reason="no C compiler (gcc, cc, clang) found")
+def test_threads_compile_their_nlps_alike(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Code generation changes the working directory: threads take turns for that step.
+    monkeypatch.setenv("POSTURE_CACHE_DIR", str(tmp_path))
+    task = Task.from_toml("mi2004_point04")
+    serial = solve_ipopt(task, task.initial, compile=True)
+    found: list = []
+    threads = [
+        threading.Thread(target=lambda: found.append(solve_ipopt(task, task.initial, compile=True)))
+        for _ in range(2)
+    ]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert len(found) == 2
+    for result in found:
+        assert result.info["compiled"]
+        np.testing.assert_array_equal(result.q, serial.q)
+        assert result.iterations == serial.iterations
