@@ -1,7 +1,8 @@
 r"""A task as an NLP in CasADi: :class:`TaskNLP`, built once per task structure.
 
 The task (goals, cost terms, linear joint constraints, joint limits) is written as SX
-expressions of the active joints x = q[active] (:mod:`posture.casadi_terms` on
+expressions of the active joints x = q[active] (each term's own CasADi form, dispatched by
+:mod:`posture.terms.symbolic`, on
 :class:`~posture.solvers.ipopt.kinematics.SymbolicKinematics`); every number that varies
 between tasks of one structure (targets, weights, tolerances, neutral and initial
 postures, linear constraints) is a parameter, so one NLP and its IPOPT solvers serve every
@@ -30,6 +31,7 @@ from posture.solvers.ipopt.kinematics import (
 from posture.solvers.ipopt.monitor import IterateMonitor, iteration_callback_class
 from posture.solvers.ipopt.state import MAX_NLPS, human_fingerprint, thread_nlps
 from posture.task import Task
+from posture.terms import symbolic
 
 __all__ = [
     "GUESS_STEPS",
@@ -71,8 +73,8 @@ def task_structure(task: Task) -> tuple:
     """
     clearance = task.clearance
     return (
-        tuple(terms.goal_structure(g) for g in task.goals),
-        tuple(terms.cost_structure(c) for c in task.bound_costs),
+        tuple(symbolic.goal_structure(g) for g in task.goals),
+        tuple(symbolic.cost_structure(c) for c in task.bound_costs),
         tuple(int(i) for i in task.active),
         _linear_structure(task),
         None if clearance is None else terms.clearance_structure(clearance),
@@ -136,13 +138,13 @@ class TaskNLP:
         self.active = np.array(task.active, dtype=int)
         nq = task.human.nq
         kin = SymbolicKinematics.from_human(task.human)
-        par = terms.ParameterSet()
+        par = symbolic.ParameterSet()
         initial = par.add("q0", {"q": np.zeros(nq)})["q"]
         goal_params = [
-            par.add(f"goal{i}", terms.goal_parameters(g)) for i, g in enumerate(task.goals)
+            par.add(f"goal{i}", symbolic.goal_parameters(g)) for i, g in enumerate(task.goals)
         ]
         cost_params = [
-            par.add(f"cost{i}", terms.cost_parameters(c)) for i, c in enumerate(task.bound_costs)
+            par.add(f"cost{i}", symbolic.cost_parameters(c)) for i, c in enumerate(task.bound_costs)
         ]
         m_eq, m_in = _linear_structure(task)
         lin = par.add(
@@ -159,12 +161,12 @@ class TaskNLP:
         residuals, soft, distance, hard, scaled, reach = [], ca.SX(0), ca.SX(0), [], [], []
         scales = []
         for goal, gp in zip(task.goals, goal_params, strict=True):
-            r = terms.goal_residual(goal, kin, gp)
+            r = symbolic.goal_residual(goal, kin, gp)
             residuals.append(r)
             if goal.hard:
                 distance += ca.dot(r, r)
                 reach.append(r)
-                for e, k in terms.goal_blocks(goal, kin, gp):
+                for e, k in symbolic.goal_blocks(goal, kin, gp):
                     hard.append(k * ca.dot(e, e) - 1.0)
                     scaled.append(ca.sqrt(k) * e)
                     scales.append(ca.sqrt(k) * ca.SX.ones(e.numel()))
@@ -175,13 +177,13 @@ class TaskNLP:
         # replaced by its callback of the capsule end points when an NLP is assembled.
         placeholders, potential_layouts, potential_terms = [], [], []
         for i, (term, cp) in enumerate(zip(task.bound_costs, cost_params, strict=True)):
-            if terms.is_obstacle_potential(term):
+            if symbolic.is_obstacle_potential(term):
                 v = ca.SX.sym(f"cost{i}.potential")
                 placeholders.append(v)
                 potential_layouts.append(terms.clearance_layout(term))
                 potential_terms.append(i)
             else:
-                v = terms.cost_value(term, kin, cp)
+                v = symbolic.cost_value(term, kin, cp)
             values.append(v)
             cost += cp["weight"] * v
         q_sym = kin.q
@@ -292,10 +294,10 @@ class TaskNLP:
             raise SolverError("this NLP was built for another task structure or human")
         a_eq, b_eq, a_in, b_in = task.linear
         blocks = [{"q": np.asarray(q0, dtype=float)}]
-        blocks += [terms.goal_parameters(g) for g in task.goals]
-        blocks += [terms.cost_parameters(c) for c in task.bound_costs]
+        blocks += [symbolic.goal_parameters(g) for g in task.goals]
+        blocks += [symbolic.cost_parameters(c) for c in task.bound_costs]
         blocks.append({"a_eq": a_eq, "b_eq": b_eq, "a_in": a_in, "b_in": b_in})
-        values = terms.ParameterSet.flatten(blocks)
+        values = symbolic.ParameterSet.flatten(blocks)
         if values.size != self._nparams:  # pragma: no cover - guarded by the structure
             raise SolverError("internal error: parameter vector size mismatch")
         return values

@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 
-from posture import casadi_terms as terms
 from posture.exceptions import InvalidInput, SolverError
 from posture.result import Result
 from posture.solvers.ipopt.monitor import hard_reached, rank
@@ -41,6 +40,7 @@ from posture.solvers.ipopt.options import IpoptOptions
 from posture.solvers.ipopt.phases import Phases, Run
 from posture.solvers.ipopt.state import thread_task
 from posture.task import Evaluation, Task
+from posture.terms import symbolic
 
 __all__ = [
     "WEIGHTED_TOLERANCE",
@@ -223,7 +223,7 @@ def ipopt_result(
 
 def _potentials(task: Task) -> list[Any]:
     """The task's obstacle potentials (soft obstacles) among its bound cost terms."""
-    return [term for term in task.bound_costs if terms.is_obstacle_potential(term)]
+    return [term for term in task.bound_costs if symbolic.is_obstacle_potential(term)]
 
 
 def _potential_value(task: Task, q: np.ndarray) -> float:

@@ -25,12 +25,12 @@ from posture.obstacles import (
 
 ca = pytest.importorskip("casadi", reason="method 'ipopt' is an optional extra (posture[ipopt])")
 
-from posture import casadi_terms as terms  # noqa: E402
 from posture.solvers.ipopt import (  # noqa: E402
     WEIGHTED_TOLERANCE,
     solve_ipopt,
     task_nlp,
 )
+from posture.terms import symbolic  # noqa: E402
 from tests.conftest import random_postures  # noqa: E402
 from tests.solvers.ipopt.common import (  # noqa: E402
     GRIP,
@@ -127,7 +127,7 @@ def test_nlp_objective_holds_the_weighted_potential(full_body: Human) -> None:
 def test_potential_cost_has_no_sx_form(full_body: Human, kin) -> None:
     term = _potential(_soft(Task.from_toml("reach_past_shelf_edge")))
     with pytest.raises(SolverError, match="callback"):
-        terms.cost_value(term, kin)
+        symbolic.cost_value(term, kin)
 
 
 @pytest.mark.parametrize("name", ["reach_past_shelf_edge", "look_past_panel"])

@@ -27,8 +27,8 @@ from posture.humans import Human
 
 ca = pytest.importorskip("casadi", reason="method 'ipopt' is an optional extra (posture[ipopt])")
 
-from posture import casadi_terms as terms  # noqa: E402
 from posture.solvers.ipopt.kinematics import SymbolicKinematics  # noqa: E402
+from posture.terms import symbolic as terms  # noqa: E402
 from tests.conftest import random_postures  # noqa: E402
 from tests.solvers.ipopt.common import (  # noqa: E402
     GRIP,
