@@ -117,9 +117,10 @@ def test_a_solve_does_not_take_the_humans_lock(full_body: Human, targets) -> Non
 @pytest.mark.skipif(compiler_available() is None, reason="no C compiler (gcc, cc, clang) found")
 def test_threads_compile_their_nlps_alike(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
     # Code generation changes the working directory: threads take turns for that step.
+    # (All in threads of their own: the compiled NLPs stay out of this thread's cache.)
     monkeypatch.setenv("POSTURE_CACHE_DIR", str(tmp_path))
     task = Task.from_toml("mi2004_point04")
-    serial = solve_ipopt(task, task.initial, compile=True)
+    serial = _in_thread(lambda: solve_ipopt(task, task.initial, compile=True))
     found: list = []
     threads = [
         threading.Thread(target=lambda: found.append(solve_ipopt(task, task.initial, compile=True)))
