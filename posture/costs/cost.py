@@ -76,7 +76,7 @@ class CostTerm(Term):
 
         Args:
             kin: Symbolic kinematics of the human
-                (:class:`posture.solvers.ipopt.kinematics.SymbolicKinematics`).
+                (:class:`posture.humans.symbolic.SymbolicKinematics`).
             p: The bound term's parameters as symbols: ``weight`` and
                 :meth:`symbolic_parameters`.
         """

@@ -204,7 +204,7 @@ class Goal(Term):
 
         Args:
             kin: Symbolic kinematics of the human
-                (:class:`posture.solvers.ipopt.kinematics.SymbolicKinematics`).
+                (:class:`posture.humans.symbolic.SymbolicKinematics`).
             p: The goal's parameters as symbols: ``weight``, ``tolerance`` and
                 :meth:`symbolic_parameters`.
         """

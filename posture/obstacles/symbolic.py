@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from posture.casadi_model import SymbolicKinematics, require_casadi
 from posture.exceptions import SolverError
+from posture.humans.symbolic import SymbolicKinematics, require_casadi
 from posture.obstacles.kernels import distance_curvature
 from posture.obstacles.layout import clearance_layout, clearance_structure
 from posture.obstacles.pairs import LinkPairs

@@ -1,20 +1,15 @@
 """The ``posture study`` and ``posture report`` commands.
 
 :func:`study_command` and :func:`report_command` are typer command functions (their
-parameters carry the CLI help); ``posture/cli.py`` registers them. On bad input they raise
+parameters carry the CLI help); ``posture.cli`` registers them. On bad input they raise
 :class:`~posture.exceptions.PostureError` subclasses (a study file error names the field),
 which the CLI turns into exit status 2 and one line. An interrupted study stores what was
-computed and then raises :class:`KeyboardInterrupt` (exit status 130).
-
-The module also runs on its own, with the same exit statuses, e.g. for tests that kill a
-study mid-run::
-
-    python -m posture.study.commands study tasks/studies/right_hand_envelope.toml --resume
+computed and then raises :class:`KeyboardInterrupt` (exit status 130). ``python -m
+posture.cli study ...`` runs them without the console script.
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -131,21 +126,3 @@ def _parse_floats(text: str, option: str) -> list[float]:
     if not values:
         raise InvalidInput(f"{option}: give at least one value")
     return values
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run ``posture study`` / ``posture report`` (the CLI's own entry point and exit codes).
-
-    Args:
-        argv: ``["study", ...]`` or ``["report", ...]``; default: ``sys.argv[1:]``.
-
-    Returns:
-        The exit status (0, 1, 2 or 130).
-    """
-    from posture.cli import main as cli_main
-
-    return cli_main(sys.argv[1:] if argv is None else argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -21,7 +21,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from posture.exceptions import SolverError, SolverNotAvailable
+from posture.exceptions import SolverError
+from posture.humans.symbolic import require_casadi
 from posture.terms.base import no_symbolic_form
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -47,22 +48,6 @@ __all__ = [
 
 #: Parameters of one spec: name -> SX (or DM) of the field's shape.
 Params = Mapping[str, Any]
-
-
-def require_casadi() -> Any:
-    """The ``casadi`` module, imported on first use.
-
-    Raises:
-        SolverNotAvailable: If CasADi is not installed, naming the extra to install.
-    """
-    try:
-        import casadi
-    except ImportError as exc:  # pragma: no cover - casadi is installed in the dev venv
-        raise SolverNotAvailable(
-            "method 'ipopt' needs CasADi (with its IPOPT plugin), which is not installed; "
-            "install it with: pip install 'posture[ipopt]'"
-        ) from exc
-    return casadi
 
 
 # Shared formulas ---------------------------------------------------------------------------

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from matplotlib import image
 
-from posture.study.commands import main
+from posture.cli import main
 from posture.study.report import load_results, write_report
 from posture.study.runner import run_study
 from posture.study.spec import Study

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from posture.study.commands import main
+from posture.cli import main
 from posture.study.store import ResultStore
 
 from .conftest import SMALL, assert_rows_close, stored_rows, write_study
@@ -35,7 +35,7 @@ def _command(study: Path, out: Path, *extra: str) -> list[str]:
     return [
         sys.executable,
         "-m",
-        "posture.study.commands",
+        "posture.cli",
         "study",
         str(study),
         "--out",

@@ -18,7 +18,7 @@ from tests.conftest import random_postures
 from tests.utils import finite_difference
 
 ca = pytest.importorskip("casadi")
-from posture.casadi_model import SymbolicKinematics  # noqa: E402
+from posture.humans.symbolic import SymbolicKinematics  # noqa: E402
 
 GOALS = sorted(k for k, c in goal_kinds(task_files=True).items() if is_builtin(c))
 COSTS = sorted(k for k, c in cost_kinds(task_files=True).items() if is_builtin(c))

@@ -1,4 +1,4 @@
-"""Symbolic kinematics in CasADi against Pinocchio's numbers (posture.casadi_model)."""
+"""Symbolic kinematics in CasADi against Pinocchio's numbers (posture.humans.symbolic)."""
 
 from __future__ import annotations
 
@@ -15,12 +15,11 @@ from tests.utils import one_dof_chain
 
 ca = pytest.importorskip("casadi", reason="method 'ipopt' is an optional extra (posture[ipopt])")
 
-from posture.casadi_model import (  # noqa: E402
-    SymbolicKinematics,
+from posture.humans.symbolic import SymbolicKinematics, require_casadi  # noqa: E402
+from posture.solvers.ipopt.compilation import (  # noqa: E402
     compile_nlpsol,
     compiler_available,
     model_fingerprint,
-    require_casadi,
 )
 
 TOL = 1e-10

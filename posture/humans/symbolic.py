@@ -1,13 +1,11 @@
-r"""Symbolic kinematics of a Pinocchio model in CasADi, and compiled evaluation.
+r"""Symbolic kinematics of a Pinocchio model in CasADi, for the CasADi forms of terms.
 
-The PyPI ``pin`` wheel is built without ``pinocchio.casadi``, so this module translates a
-loaded :class:`pinocchio.Model` into CasADi ``SX`` expressions itself: the joint models
-(revolute about x, y, z or an unaligned axis, prismatic along x, y, z or an unaligned axis,
-free-flyer), the joint placements, the frames, the masses and the centres of mass. From them
-it builds frame placements, the centre of mass, the potential energy, the generalized
-gravity and static torques, and frame Jacobians by automatic differentiation, which the
-IPOPT formulations of :mod:`posture.solvers.ipopt` use (Mi et al. 2004, "Real-Time
-Algorithm"), and which ``tests/test_casadi_model.py`` checks against Pinocchio to 1e-10.
+The PyPI ``pin`` wheel has no ``pinocchio.casadi``, so this module writes a loaded
+:class:`pinocchio.Model` (revolute and prismatic joints on any axis, free-flyer; placements,
+frames, masses, centres of mass) as CasADi ``SX``: frame placements, centre of mass,
+potential energy, gravity and static torques, and frame Jacobians by automatic
+differentiation, for the IPOPT formulations of :mod:`posture.solvers.ipopt` (Mi et al.
+2004); they agree with Pinocchio to 1e-10.
 
 Forward kinematics follows Pinocchio exactly,
 
@@ -30,13 +28,7 @@ names the extra when it is missing.
 
 from __future__ import annotations
 
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 from collections.abc import Sequence
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -50,11 +42,6 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "SUPPORTED_JOINTS",
     "SymbolicKinematics",
-    "cache_directory",
-    "compile_function",
-    "compile_nlpsol",
-    "compiler_available",
-    "model_fingerprint",
     "require_casadi",
 ]
 
@@ -72,6 +59,9 @@ SUPPORTED_JOINTS = (
 )
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+# CasADi's code generators write into the working directory, which is one per process:
+# threads that generate code take turns (a build step, not a solve).
 
 
 def require_casadi() -> Any:
@@ -414,156 +404,3 @@ class SymbolicKinematics:
             **options: CasADi function options (``jit``, ...).
         """
         return self._ca.Function(name, [self.q], list(outputs), options)
-
-
-def model_fingerprint(model: pin.Model) -> str:
-    """A digest of everything the symbolic expressions of a model depend on.
-
-    Joint types, axes, parents and placements, masses and centres of mass, frames (names,
-    parents, placements), gravity and joint limits. Two models with the same fingerprint
-    give identical CasADi expressions, so NLPs built for one serve the other (a human
-    loaded twice from the same file, for instance).
-    """
-    digest = hashlib.sha256()
-
-    def add(*values: Any) -> None:
-        for value in values:
-            if isinstance(value, str):
-                digest.update(value.encode())
-            else:
-                digest.update(np.ascontiguousarray(value, dtype=float).tobytes())
-
-    add(np.array([model.nq, model.nv, model.njoints, model.nframes]))
-    for jid in range(model.njoints):
-        joint = model.joints[jid]
-        name = joint.shortname()
-        add(name, model.names[jid], np.array([model.parents[jid], joint.idx_q]))
-        if "Unaligned" in name:
-            add(np.array(joint.extract().axis))
-        add(model.jointPlacements[jid].homogeneous)
-        inertia = model.inertias[jid]
-        add(np.array([inertia.mass]), np.array(inertia.lever))
-    for frame in model.frames:
-        add(frame.name, np.array([frame.parentJoint]), frame.placement.homogeneous)
-    add(np.array(model.gravity.linear), model.lowerPositionLimit, model.upperPositionLimit)
-    return digest.hexdigest()
-
-
-# Compiled evaluation ---------------------------------------------------------------------
-
-
-def compiler_available() -> str | None:
-    """The C compiler CasADi code can be built with (``$CC``, gcc, cc, clang), or ``None``."""
-    for candidate in (os.environ.get("CC"), "gcc", "cc", "clang"):
-        if candidate and shutil.which(candidate):
-            return shutil.which(candidate)
-    return None
-
-
-def cache_directory() -> Path:
-    """Where compiled NLPs are kept: ``$POSTURE_CACHE_DIR`` or ``~/.cache/posture/casadi``."""
-    root = os.environ.get("POSTURE_CACHE_DIR")
-    base = Path(root) if root else Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return (base if root else base / "posture") / "casadi"
-
-
-def compile_nlpsol(
-    name: str,
-    nlp: dict[str, Any],
-    options: dict[str, Any],
-    *,
-    flags: Sequence[str] = ("-O1",),
-    directory: Path | None = None,
-) -> casadi.Function:
-    """An IPOPT solver whose NLP functions are compiled C, cached on disk by content.
-
-    CasADi generates C for the objective, constraints, their derivatives and the Hessian of
-    the Lagrangian; the source is hashed, compiled once into a shared library with the
-    system compiler (``-O1`` by default: most of the speed, a fraction of ``-O3``'s build
-    time) and loaded by ``nlpsol`` from then on, in this and later processes. Identical
-    models and task structures therefore compile once per machine.
-
-    Args:
-        name: Solver name.
-        nlp: The NLP ``{"x", "p", "f", "g"}`` of SX expressions.
-        options: ``nlpsol`` options.
-        flags: Compiler flags.
-        directory: Cache directory (default :func:`cache_directory`).
-
-    Returns:
-        The solver (same interface as ``casadi.nlpsol``).
-
-    Raises:
-        SolverNotAvailable: If no C compiler is found.
-        SolverError: If the compiler fails.
-    """
-    ca = require_casadi()
-    _require_compiler()
-    plain = ca.nlpsol(name, "ipopt", nlp, options)
-    library = _compiled_library(name, plain.generate_dependencies, flags, directory)
-    return ca.nlpsol(name, "ipopt", str(library), options)
-
-
-def compile_function(
-    function: casadi.Function,
-    *,
-    flags: Sequence[str] = ("-O1",),
-    directory: Path | None = None,
-) -> casadi.Function:
-    """A CasADi function as compiled C (``casadi.external``), cached on disk by content.
-
-    As :func:`compile_nlpsol`, for a plain function (no derivatives are generated: use it
-    for functions that are only evaluated).
-
-    Raises:
-        SolverNotAvailable: If no C compiler is found.
-        SolverError: If the compiler fails.
-    """
-    ca = require_casadi()
-    _require_compiler()
-    name = function.name()
-    library = _compiled_library(name, function.generate, flags, directory)
-    return ca.external(name, str(library))
-
-
-def _require_compiler() -> str:
-    compiler = compiler_available()
-    if compiler is None:
-        raise SolverNotAvailable(
-            "compiled evaluation needs a C compiler (gcc, cc or clang, or $CC); set "
-            "compile = false to evaluate the NLP in CasADi's virtual machine"
-        )
-    return compiler
-
-
-def _compiled_library(
-    name: str, generate: Any, flags: Sequence[str], directory: Path | None
-) -> Path:
-    """Generate C with ``generate(file_name)``, compile it once, return the library's path."""
-    ca = require_casadi()
-    compiler = _require_compiler()
-    folder = Path(directory) if directory is not None else cache_directory()
-    folder.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        source = Path(tmp) / f"{name}.c"
-        cwd = os.getcwd()
-        try:
-            # CasADi's code generators write into the working directory.
-            os.chdir(tmp)
-            generate(source.name)
-        finally:
-            os.chdir(cwd)
-        text = source.read_bytes()
-        digest = hashlib.sha256(text + " ".join(flags).encode() + ca.__version__.encode())
-        library = folder / f"{name}_{digest.hexdigest()[:20]}.so"
-        if not library.is_file():
-            partial = Path(tmp) / library.name
-            cmd = [compiler, "-shared", "-fPIC", *flags, str(source), "-o", str(partial), "-lm"]
-            done = subprocess.run(cmd, capture_output=True, text=True, check=False)
-            if done.returncode != 0:
-                raise SolverError(
-                    f"compiling {name} with {compiler} failed: {done.stderr.strip()[:500]}"
-                )
-            # Atomic, so that concurrent processes never load a half-written library.
-            os.replace(partial, library)
-    return library
