@@ -17,7 +17,7 @@ $(BIN)/python:
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
-	$(BIN)/python -m posture.solvers.native
+	$(BIN)/python -m posture.solvers.projection
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -26,30 +26,23 @@ def solve(
         q0: Start posture (a warm start), (nq,) or a table by joint name; default: the
             task's initial posture. Joints outside the active set keep the task's initial
             values.
-        **options: Solver options overriding the task's (``max_iterations``, ``starts``,
-            ``seed``; for ``projection`` also ``strategy`` (local, multistart,
-            sections) and ``gtol``; for ``ipopt`` ``strategy`` (constrained, weighted,
-            feasibility_first, nested) and the options of
-            :data:`posture.solvers.ipopt.DEFAULT_OPTIONS`).
+        **options: Solver options overriding the task's: the fields of
+            :class:`~posture.solvers.projection.ProjectionOptions` (``strategy``,
+            ``max_iterations``, ``starts``, ``seed``, ``gtol``, ``metric``), of
+            :class:`~posture.solvers.scipy.ScipyOptions` for ``slsqp`` and ``lbfgsb``, and
+            for ``ipopt`` ``strategy`` (constrained, weighted, feasibility_first, nested)
+            and the options of :data:`posture.solvers.ipopt.DEFAULT_OPTIONS`.
 
     Returns:
         The :class:`~posture.result.Result`; an unreachable goal gives ``reached=False``
         and the best compromise, never an exception.
 
     Raises:
-        InvalidInput: Unknown method, bad start posture or option.
+        InvalidInput: Unknown method, bad start posture or option (the message names the
+            option, its value and what is valid).
     """
-    from posture.solvers.scipy_baseline import solve_lbfgsb, solve_slsqp
-    from posture.solvers.zhao_badler import solve_projection
-
     method = method or task.method
-    solvers = {
-        "projection": solve_projection,
-        "slsqp": solve_slsqp,
-        "lbfgsb": solve_lbfgsb,
-        "ipopt": _solve_ipopt,
-    }
-    if method not in solvers:
+    if method not in METHODS:
         raise InvalidInput(f"method: '{method}' is not one of {', '.join(METHODS)}")
     human = task.human
     start = task.initial.copy()
@@ -58,33 +51,41 @@ def solve(
         start[task.active] = given[task.active]
         if not human.within_limits(start, tol=1e-9):
             raise InvalidInput("q0: the start posture violates joint limits")
-    valid = {"max_iterations", "starts", "seed"}
-    if method == "projection":
-        valid |= {"strategy", "gtol"}
-    elif method == "ipopt":
-        from posture.solvers.ipopt import DEFAULT_OPTIONS
+    if method == "ipopt":
+        from posture.solvers.ipopt import DEFAULT_OPTIONS, solve_ipopt
 
-        valid |= set(DEFAULT_OPTIONS)
-    # The task's own options are defaults for whichever method runs (its strategy only for
-    # its own method); the caller's must fit.
+        valid = {"max_iterations", "starts", "seed", "strategy", *DEFAULT_OPTIONS}
+        merged = _merged(task, method, valid, options)
+        unknown = set(merged) - valid
+        if unknown:
+            raise InvalidInput(
+                f"options: unknown {', '.join(sorted(unknown))}; valid: {', '.join(sorted(valid))}"
+            )
+        return solve_ipopt(task, start, **merged)
+    if method == "projection":
+        from posture.solvers.projection import ProjectionOptions, solve_projection
+
+        typed = ProjectionOptions.from_mapping(
+            _merged(task, method, ProjectionOptions.names(), options)
+        )
+        return solve_projection(task, start, typed)
+    from posture.solvers.scipy import ScipyOptions, solve_lbfgsb, solve_slsqp
+
+    scipy_options = ScipyOptions.from_mapping(_merged(task, method, ScipyOptions.names(), options))
+    return (solve_slsqp if method == "slsqp" else solve_lbfgsb)(task, start, scipy_options)
+
+
+def _merged(task: Task, method: str, valid: Any, options: dict[str, Any]) -> dict[str, Any]:
+    """The task's options that apply to ``method``, overridden by the caller's.
+
+    The task's strategy applies to the task's own method only.
+    """
     own = {
         k: v
         for k, v in task.options.items()
         if k in valid and (k != "strategy" or method == task.method)
     }
-    merged = {**own, **options}
-    unknown = set(merged) - valid
-    if unknown:
-        raise InvalidInput(
-            f"options: unknown {', '.join(sorted(unknown))}; valid: {', '.join(sorted(valid))}"
-        )
-    return solvers[method](task, start, **merged)
-
-
-def _solve_ipopt(task: Task, q0: Any, **options: Any) -> Result:
-    from posture.solvers.ipopt import solve_ipopt
-
-    return solve_ipopt(task, q0, **options)
+    return {**own, **options}
 
 
 __all__ = ["solve"]

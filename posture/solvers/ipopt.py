@@ -1620,7 +1620,7 @@ def _predicted_start(task: Task, q0: np.ndarray, x0: np.ndarray) -> np.ndarray |
     IPOPT then needs 8 iterations instead of 15 from :meth:`TaskNLP.guess` (measured on the
     reach suite: median 2.1 ms instead of 2.6 ms, the same optima). None otherwise.
     """
-    from posture.solvers.compiled import compile_task
+    from posture.solvers.projection.merit import compile_task
 
     merit = compile_task(task, np.asarray(q0, dtype=float))
     if merit is None:

@@ -1,57 +1,59 @@
-"""``method = "projection"``: posture prediction with the Zhao-Badler projection method.
+"""``method = "projection"``: the strategy layer (starts, local solves, ranking).
 
 - Zhao-Badler mode (soft goals only): minimise the weighted potential sum plus cost terms
-  over the joint limits and linear joint constraints (eq. 3) with the projection method of
-  section 4.1 (:mod:`posture.solvers.projection`). Unreachable goals end at the best
-  compromise by the goals' weights, with ``reached = False``.
-- Mi et al. mode (hard goals): the method of multipliers around the projection method
-  (:mod:`posture.solvers.augmented_lagrangian`), so that hard goals hold to their tolerance
-  at the solution and every iterate stays within the limits.
-- Metric of the inner solves: tasks of position goals and quadratic joint costs run fused
-  and compiled (:mod:`posture.solvers.compiled`); the others with the merit's Newton
-  metric where they have joint limits only and every cost term gives its curvature
-  (:data:`METRIC`, :func:`newton_applies`), else with the paper's BFGS/DFP updates,
-  restarted from a Gauss-Newton H_0.
-- Strategies: ``local`` (from q0 only), ``multistart`` (deterministic seeded starts) and
-  ``sections`` (pre-solved starting postures over workspace sections, after Mi et al.'s
-  GA-DOT with its 16 sections; :mod:`posture.solvers.global_search`). The predicted posture is
-  the lowest-cost one found among the starts that reach every hard goal.
+  over the joint limits and linear joint constraints (eq. 3). Unreachable goals end at the
+  best compromise by the goals' weights, with ``reached = False``.
+- Mi et al. mode (hard goals): the method of multipliers around the inner minimiser
+  (:mod:`~posture.solvers.projection.multipliers`), so that hard goals hold to their
+  tolerance at the solution and every iterate stays within the limits; feasibility first
+  (Mi et al.'s CONS-DOT) when that misses a goal.
+- Inner minimiser: fused tasks (position goals, quadratic joint costs) run compiled
+  (:func:`~posture.solvers.projection.multipliers.solve_fused`); the others projected Newton
+  where they have joint limits only and every cost term gives its curvature
+  (:func:`newton_applies`, ``metric = "newton"``), else the paper's BFGS/DFP method.
+- Strategies: ``local``, ``multistart`` (:func:`seeded_starts`) and ``sections``
+  (:func:`section_starts`, after Mi et al.'s GA-DOT with its 16 sections). The predicted
+  posture is the lowest-cost one among the starts that reach every hard goal.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
+import weakref
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from posture.exceptions import InvalidInput
+from posture.goals import PositionGoal
 from posture.result import Result
-from posture.solvers.augmented_lagrangian import (
+from posture.solvers.projection.bfgs import BFGSOptions, minimize_restarted
+from posture.solvers.projection.constraints import LinearConstraints
+from posture.solvers.projection.merit import (
     FeasibilityMerit,
     MeritFunction,
-    MultiplierOptions,
     NewtonMerit,
-    minimize_restarted,
-    projected_newton,
+    compile_task,
+)
+from posture.solvers.projection.multipliers import (
+    MultiplierOptions,
+    solve_fused,
     solve_with_multipliers,
     solve_with_multipliers_newton,
 )
-from posture.solvers.compiled import compile_task, solve_compiled
-from posture.solvers.locking import serialised
-from posture.solvers.projection import LinearConstraints, ProjectionOptions
+from posture.solvers.projection.newton import projected_newton
+from posture.solvers.projection.options import ProjectionOptions
 from posture.solvers.reduced import ReducedProblem
+from posture.solvers.state import evaluation_lock
 from posture.task import Task
-
-STRATEGIES = ("local", "multistart", "sections")
 
 #: Iterations between restarts of the projection method with a fresh H_0.
 RESTART_EVERY = 5
-#: Metric of the inner solves of tasks off the fused path: ``newton`` (projected Newton
-#: on :class:`~posture.solvers.augmented_lagrangian.NewtonMerit`, where it applies) or
-#: ``bfgs`` (the paper's variable-metric projection method, restarted).
-METRIC = "newton"
+#: Number of workspace sections (Mi et al. used 16).
+SECTIONS = 16
+
+_LIBRARIES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True)
@@ -78,29 +80,37 @@ def _constraints(problem: ReducedProblem) -> LinearConstraints:
 def run_local(
     problem: ReducedProblem,
     x0: np.ndarray,
-    constraints: LinearConstraints | None,
     max_iterations: int,
     gtol: float,
     feasibility_first: bool = False,
     warm: bool = False,
+    metric: str = "newton",
 ) -> _Run:
-    """One local solve from x0: plain projection method, or multipliers for hard goals.
+    """One local solve from x0: the plain inner minimiser, or multipliers for hard goals.
 
-    ``warm``: x0 is a previous solution (a warm start); with the Newton metric its basin
-    is kept when the solve from it holds every hard constraint (see :func:`_run_newton`).
+    Fused tasks run compiled; the others hold the human's evaluation lock
+    (:func:`posture.solvers.state.evaluation_lock`), since their goals and costs evaluate
+    on ``human.data``. ``warm``: x0 is a previous solution (a warm start); with the Newton
+    metric its basin is kept when the solve from it holds every hard constraint (see
+    :func:`_run_newton`).
     """
     fused = compile_task(problem.task, problem.full(x0))
     if fused is not None:
-        res, feasible, outer, iterations = solve_compiled(
+        res, feasible, outer, iterations = solve_fused(
             fused, x0, max_iterations, gtol, feasibility_first=feasibility_first
         )
         status = res.status if feasible else "infeasible"
         return _Run(res.x, status, feasible, iterations, fused.evaluations, outer)
-    if METRIC == "newton" and newton_applies(problem):
-        return _run_newton(problem, x0, max_iterations, gtol, warm, feasibility_first)
-    if constraints is None:
-        constraints = _constraints(problem)
-    inner = ProjectionOptions(max_iterations=max_iterations, gtol=gtol, update="bfgs")
+    with evaluation_lock(problem.task.human):
+        if metric == "newton" and newton_applies(problem):
+            return _run_newton(problem, x0, max_iterations, gtol, warm, feasibility_first)
+        return _run_bfgs(problem, x0, max_iterations, gtol)
+
+
+def _run_bfgs(problem: ReducedProblem, x0: np.ndarray, max_iterations: int, gtol: float) -> _Run:
+    """run_local with the paper's BFGS/DFP projection method inside."""
+    constraints = _constraints(problem)
+    inner = BFGSOptions(max_iterations=max_iterations, gtol=gtol, update="bfgs")
     if not problem.task.hard_goals and problem.task.clearance is None:
         merit = MeritFunction(problem, 1.0)
         run = minimize_restarted(
@@ -154,9 +164,8 @@ def _run_newton(
     the task has obstacles, feasibility first (reach the goals alone, then the
     multipliers from there), and the better of the two. From a warm start that already
     ended feasible the second attempt is skipped: a warm start asks for the solution in
-    its own basin (the viewer's drag, a study's neighbour), and the detour through the
-    obstacles costs five times the warm solve. ``feasibility_first`` (the extra starts of
-    the global strategies) skips the first attempt, as the fused path does.
+    its own basin (the viewer's drag, a study's neighbour). ``feasibility_first`` (the
+    extra starts of the global strategies) skips the first attempt, as the fused path does.
     """
     task = problem.task
     if not task.hard_goals and task.clearance is None:
@@ -164,7 +173,7 @@ def _run_newton(
         res = projected_newton(merit, x0, max_iterations, gtol)
         return _Run(res.x, res.status, True, res.iterations, merit.evaluations, 0)
     options = MultiplierOptions(
-        inner=ProjectionOptions(max_iterations=max_iterations, gtol=gtol, update="bfgs")
+        inner=BFGSOptions(max_iterations=max_iterations, gtol=gtol, update="bfgs")
     )
     out = None
     iterations = evaluations = 0
@@ -198,25 +207,24 @@ def _inside_soft(task: Task, q: np.ndarray, margins: dict[str, float]) -> bool:
     return False
 
 
-def _hardened_start(task: Task, q0: np.ndarray, max_iterations: int, gtol: float) -> Any:
+def _hardened_start(task: Task, q0: np.ndarray, options: ProjectionOptions) -> Any:
     """For soft obstacles: the solution with them held as hard ones, a start for the soft task.
 
     From far away the FIRAS potential's barrier is no barrier for a line search: a link can
-    step across a thin obstacle and the search then ends inside it (measured: the catalogue's
-    under-table reach with its table made soft ended at a potential of 9.6e6 from the
-    neutral posture, 8 from this start; the shelf and box reaches 23 % and 9 % lower
-    objectives). The clearance constraints keep every iterate's links out, so their
-    solution is on the right side of every obstacle. None without soft obstacles.
+    step across a thin obstacle and the search then ends inside it. The clearance
+    constraints keep every iterate's links out, so their solution is on the right side of
+    every obstacle. None without soft obstacles.
     """
-    import dataclasses
-
     soft = [o for o in task.obstacles if not o.hard]
     if not soft:
         return None
     held = task.replace(
         obstacles=tuple(o if o.hard else dataclasses.replace(o, hard=True) for o in task.obstacles)
     )
-    return solve_projection(held, q0, max_iterations, strategy="local", gtol=gtol)
+    # The local strategy with the default starts and seed for its fallback starts,
+    # whatever the caller's.
+    local = replace(options, strategy="local", starts=_DEFAULTS.starts, seed=_DEFAULTS.seed)
+    return solve_projection(held, q0, local)
 
 
 def _better(new, old, problem: ReducedProblem) -> bool:  # noqa: ANN001
@@ -243,52 +251,39 @@ def _feasibility_hessian(problem: ReducedProblem):  # noqa: ANN202
     return hessian
 
 
-@serialised
-def solve_projection(
-    task: Task,
-    q0: np.ndarray,
-    max_iterations: int = 500,
-    starts: int = 4,
-    seed: int = 0,
-    strategy: str = "local",
-    gtol: float = 1e-7,
-) -> Result:
+_DEFAULTS = ProjectionOptions()
+
+
+def solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions = _DEFAULTS) -> Result:
     """Predict a posture with the projection method.
 
     Args:
         task: The task.
         q0: Start posture (nq,), within limits (a warm start when it is a previous solution).
-        max_iterations: Most iterations of each inner projection solve.
-        starts: Starts of the ``multistart`` and ``sections`` strategies (q0 included).
-        seed: Seed of the ``multistart`` starts.
-        strategy: ``local``, ``multistart`` or ``sections``.
-        gtol: Kuhn-Tucker tolerance on the projected gradient.
+        options: Strategy, iteration budget, starts, seed, tolerance and metric.
 
     Returns:
         The :class:`Result` of the best start.
     """
-    if strategy not in STRATEGIES:
-        raise InvalidInput(f"strategy: '{strategy}' is not one of {', '.join(STRATEGIES)}")
     t0 = time.perf_counter()
+    strategy, starts, seed = options.strategy, options.starts, options.seed
+    max_iterations, gtol = options.max_iterations, options.gtol
+    lock = evaluation_lock(task.human)
     problem = ReducedProblem(task, q0)
     # A start other than the task's initial posture is a warm start (a previous solution).
     warm = not np.array_equal(q0[task.active], task.initial[task.active])
-    # The fused path needs no constraint object; the generic one builds it in run_local.
-    constraints = None
     x0 = problem.start(q0)
     candidates = [x0]
     if strategy != "local" and starts > 1:
-        from posture.solvers.global_search import section_starts, seeded_starts
-
-        extra = (
-            seeded_starts(problem, x0, starts - 1, seed)
-            if strategy == "multistart"
-            else section_starts(task, problem, starts - 1)
-        )
+        if strategy == "multistart":
+            extra = seeded_starts(problem, x0, starts - 1, seed)
+        else:
+            with lock:
+                extra = section_starts(task, problem, starts - 1)
         candidates += extra
     best: tuple[tuple[bool, float], Any, _Run] | None = None
     total_iterations = total_evaluations = 0
-    hardened = _hardened_start(task, q0, max_iterations, gtol) if not warm else None
+    hardened = _hardened_start(task, q0, options) if not warm else None
     soft = {o.name: o.margin for o in task.obstacles if not o.hard}
     if hardened is not None:
         candidates.insert(1, problem.start(hardened.q))
@@ -301,8 +296,6 @@ def solve_projection(
         # wins).
         if strategy != "local" or starts <= 1:
             return []
-        from posture.solvers.global_search import seeded_starts
-
         return seeded_starts(problem, x0, starts - 1, seed)
 
     tried = 0
@@ -315,19 +308,20 @@ def solve_projection(
         run = run_local(
             problem,
             x_start,
-            constraints,
             max_iterations,
             gtol,
             feasibility_first=tried > 1 and not continued,
             warm=(warm and tried == 1) or continued,
+            metric=options.metric,
         )
         total_iterations += run.iterations
         total_evaluations += run.evaluations
-        ev = task.evaluate(problem.full(run.x))
-        hard_ok = ev.feasible
-        # A link inside a soft obstacle's margin (a line search stepped across its
-        # barrier) ranks after every posture that keeps the links out.
-        inside = hard_ok and soft and _inside_soft(task, ev.q, soft)
+        with lock:
+            ev = task.evaluate(problem.full(run.x))
+            hard_ok = ev.feasible
+            # A link inside a soft obstacle's margin (a line search stepped across its
+            # barrier) ranks after every posture that keeps the links out.
+            inside = hard_ok and soft and _inside_soft(task, ev.q, soft)
         key = (not hard_ok, inside, ev.objective if hard_ok else ev.hard_violation())
         if best is None or key < best[0]:
             best = (key, ev, run)
@@ -353,3 +347,116 @@ def solve_projection(
             "clearances": ev.clearances,
         },
     )
+
+
+# ------------------------------------------------------------------------------------------
+# Starts of the global strategies (in the spirit of Mi et al. 2004's GA-DOT)
+# ------------------------------------------------------------------------------------------
+
+
+def seeded_starts(problem: ReducedProblem, x0: np.ndarray, count: int, seed: int) -> list:
+    """Starts blending x0 towards seeded uniform random postures (25 %, 50 %, ... 100 %).
+
+    Args:
+        problem: The reduced task (for the bounds).
+        x0: The first start, (n,).
+        count: Number of extra starts.
+        seed: Random seed.
+
+    Returns:
+        ``count`` starts within the bounds, each (n,).
+    """
+    rng = np.random.default_rng(seed)
+    lo, hi = problem.lower, problem.upper
+    starts = []
+    for k in range(1, count + 1):
+        rand = lo + rng.random(x0.size) * (hi - lo)
+        blend = min(1.0, 0.25 * k)
+        starts.append(np.clip((1.0 - blend) * x0 + blend * rand, lo, hi))
+    return starts
+
+
+def _kmeans(points: np.ndarray, k: int, rng: np.random.Generator, rounds: int = 30) -> np.ndarray:
+    centres = points[rng.choice(len(points), size=k, replace=False)].copy()
+    for _ in range(rounds):
+        label = np.argmin(((points[:, None, :] - centres[None]) ** 2).sum(-1), axis=1)
+        for j in range(k):
+            members = points[label == j]
+            if len(members):
+                centres[j] = members.mean(axis=0)
+    return centres
+
+
+class SectionLibrary:
+    """Pre-solved postures at the centres of the workspace sections of one goal frame.
+
+    GA-DOT pre-solved the workspace of its 15-DOF model in 16 sections and started each new
+    target's local search from the solution of its section. Here the workspace of the goal
+    frame is sampled, split into sections by k-means (seeded, so results are reproducible),
+    and the task solved for each section centre with a deterministic multi-start.
+
+    Attributes:
+        frame: The goal frame whose workspace is split.
+        centres: Section centres in the world frame, (SECTIONS, 3) [m].
+        postures: The solved posture of each centre, (SECTIONS, nq).
+    """
+
+    def __init__(self, task: Task, goal_index: int, samples: int = 600, seed: int = 0):
+        human = task.human
+        goal = task.goals[goal_index]
+        self.frame = goal.frame
+        rng = np.random.default_rng(seed)
+        active = task.active
+        points = []
+        for _ in range(samples):
+            q = task.initial.copy()
+            q[active] = human.lower[active] + rng.random(active.size) * (
+                human.upper[active] - human.lower[active]
+            )
+            points.append(human.frame_position(q, goal.frame))
+        self.centres = _kmeans(np.array(points), SECTIONS, rng)
+        postures = []
+        options = ProjectionOptions(strategy="multistart", starts=4, seed=seed)
+        for centre in self.centres:
+            res = solve_projection(task.with_goal_target(goal_index, centre), task.initial, options)
+            postures.append(res.q)
+        self.postures = np.array(postures)
+
+    def nearest(self, target: np.ndarray, count: int) -> np.ndarray:
+        """Postures of the ``count`` sections nearest to a target, (count, nq)."""
+        order = np.argsort(((self.centres - target) ** 2).sum(axis=1))
+        return self.postures[order[:count]]
+
+
+def _library_key(task: Task, goal_index: int) -> tuple:
+    goals = tuple((type(g).__name__, g.frame, g.hard, g.weight, g.root) for g in task.goals)
+    costs = tuple((type(c).__name__, c.weight) for c in task.costs)
+    return (goal_index, goals, costs, task.active.tobytes(), task.initial.tobytes())
+
+
+def section_library(task: Task) -> tuple[SectionLibrary, int] | None:
+    """The (cached) section library of a task's first hard position goal, or None."""
+    index = next(
+        (i for i, g in enumerate(task.goals) if g.hard and isinstance(g, PositionGoal)), None
+    )
+    if index is None:
+        return None
+    per_human = _LIBRARIES.setdefault(task.human, {})
+    key = _library_key(task, index)
+    if key not in per_human:
+        per_human[key] = SectionLibrary(task, index)
+    return per_human[key], index
+
+
+def section_starts(task: Task, problem: ReducedProblem, count: int) -> list:
+    """Starts from the pre-solved postures of the sections nearest the goal's target.
+
+    Falls back to :func:`seeded_starts` when the task has no hard position goal.
+    """
+    found = section_library(task)
+    x0 = problem.start(task.initial)
+    if found is None:
+        return seeded_starts(problem, x0, count, 0)
+    library, index = found
+    target = task.goals[index].target
+    return [problem.start(q) for q in library.nearest(target, count)]

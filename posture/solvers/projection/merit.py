@@ -1,121 +1,48 @@
-r"""Hard goals for the projection method: an augmented Lagrangian wrapper.
+r"""The merit functions of the projection method: the augmented Lagrangian on the reduced problem.
 
-The projection method (Zhao and Badler 1989, section 4.1) handles linear constraints only;
-the reach constraint of Mi et al. 2004 (eq. 17, ||x(q) - p|| <= epsilon) is not linear. It
-is imposed by the method of multipliers (Hestenes, Powell; Rockafellar's form for
-inequalities), whose inner problems are exactly the projection method's problems: a smooth
-function over joint limits and linear joint constraints. Every inner iterate is feasible for
-the limits, so "limits held throughout" holds by construction.
+The method of multipliers (:mod:`~posture.solvers.projection.multipliers`) minimises, over
+the joint limits, the augmented Lagrangian of a task: its objective (soft goals, Zhao and
+Badler eq. 1-2, and weighted cost terms) plus the hard goals of Mi et al. 2004 (eq. 17,
+||x(q) - p|| <= epsilon) in two forms:
 
-Two constraint forms are used:
+- *ball residuals* for goals measured in metres (position, line, plane, region), with r(q)
+  the goal's residual and rho = ``shrink`` x tolerance: e(q) = r (1 - rho / ||r||)_+, an
+  equality e = 0 with a vector multiplier, term lambda . e + mu / 2 |e|^2;
+- *normalised inequalities* g(q) <= 0 (``Goal.constraints``, obstacle clearances), term
+  (max(0, lambda + mu g)^2 - lambda^2) / (2 mu) (Rockafellar).
 
-- *Ball residuals* for goals measured in metres (position, line, plane, region): with r(q)
-  the goal's residual and rho = ``shrink`` x tolerance,
-
-  .. math::
-
-      e(q) = r \, (1 - \rho / \|r\|)_+ , \qquad e = 0 \iff \|r\| \le \rho,
-
-  an equality e(q) = 0 with a vector multiplier; its Gauss-Newton curvature is well
-  conditioned at any distance from the target.
-- *Normalised inequalities* g(q) <= 0 (``Goal.constraints``) for angular goals and the
-  obstacles' clearances, with the term (max(0, lambda + mu g)^2 - lambda^2) / (2 mu).
-
-Two inner minimisers:
-
-- the paper's variable-metric projection method (:func:`solve_with_multipliers`), whose
-  solves start from the inverse of a Gauss-Newton/diagonal Hessian of the merit function
-  (Step 0 of the paper lets H_0 be any positive definite matrix), so BFGS starts with the
-  right curvature instead of learning it; any linear joint constraints;
-- a Newton metric (:func:`solve_with_multipliers_newton`, joint limits only): the merit's
-  Hessian (:class:`NewtonMerit`) and, with inequality rows, steps that minimise the
-  merit's model with the rows linearised (:meth:`NewtonMerit.direction`), so that a step
-  stops at the obstacle a row will meet instead of running through it. The schedule is the
-  fused solver's (:mod:`posture.solvers.compiled`): inexact early subproblems, least-squares
-  multipliers near feasibility, exact ball Hessians near the target. Measured on the four
-  obstacle catalogue tasks: 95-122 iterations instead of 165-2130 (see
-  ``benchmarks/obstacle_solves.py``).
+Two back-ends compute it. NumPy, on the goal and cost objects: :class:`MeritFunction`
+(value and gradient, Gauss-Newton Hessian for BFGS's H_0), :class:`NewtonMerit` (value,
+gradient and Hessian in one pass, the Newton metric), :class:`FeasibilityMerit` (Mi et al.'s
+CONS-DOT phase 1). Compiled: :class:`CompiledTask`, a task of position goals and quadratic
+joint costs packed as arrays for :mod:`~posture.solvers.projection.kernels`, whose ``_merit``
+computes the same function (``tests/solvers/projection/test_merit.py`` checks both agree).
 """
 
 from __future__ import annotations
 
+import copy
 import math
-from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from posture.costs import DiscomfortCost, EffortCost
 from posture.goals import Goal, LineGoal, PlaneGoal, PositionGoal, RegionGoal
 from posture.obstacles.links import add_point_curvature
-from posture.solvers.compiled import NewtonResult
-from posture.solvers.compiled import projected_newton as compiled_projected_newton
-from posture.solvers.projection import (
-    LinearConstraints,
-    ProjectionOptions,
-    ProjectionResult,
-    minimize_projection,
-    solve_qp,
-)
+from posture.solvers.projection import kernels
+from posture.solvers.projection.newton import lifted_inverse, newton_step
+from posture.solvers.projection.qp import solve_qp
 from posture.solvers.reduced import ReducedProblem
+from posture.solvers.state import STRUCTURES, thread_buffers
+from posture.task import Task
 
 _METRIC_GOALS = (PositionGoal, LineGoal, PlaneGoal, RegionGoal)
 
-
-@dataclass(frozen=True)
-class MultiplierOptions:
-    """Settings of the method of multipliers.
-
-    Attributes:
-        penalty: Initial penalty mu of ball residuals [1/m^2] (objective units per m^2).
-        penalty_angular: Initial penalty of the normalised inequalities (dimensionless).
-        growth: Factor applied to a penalty when its violation did not fall by ``decrease``.
-        decrease: Required violation ratio between outer iterations.
-        max_penalty: Stop (infeasible) once a penalty exceeds this.
-        shrink: The ball radius as a fraction of the goal's tolerance (the margin that
-            makes the final error hold to the tolerance, not just approach it).
-        max_outer: Most outer iterations.
-        inner: Options of the inner projection solves (``max_iterations`` is each inner
-            solve's budget).
-        restart_every: Iterations between restarts of an inner solve with a fresh H_0
-            (:func:`minimize_restarted`); 0 chooses 1 (Newton) when the merit function's
-            Hessian is exact and 5 otherwise.
-    """
-
-    penalty: float = 1e4
-    penalty_angular: float = 10.0
-    growth: float = 10.0
-    decrease: float = 0.25
-    max_penalty: float = 1e12
-    shrink: float = 0.9
-    max_outer: int = 30
-    inner: ProjectionOptions = field(
-        default_factory=lambda: ProjectionOptions(max_iterations=200, gtol=1e-7, update="bfgs")
-    )
-    restart_every: int = 0
-
-
-@dataclass(frozen=True)
-class MultiplierResult:
-    """Outcome of :func:`solve_with_multipliers`.
-
-    Attributes:
-        x: Final variables (n,).
-        feasible: Every hard goal within its tolerance.
-        converged: Feasible and the last inner solve stopped at a Kuhn-Tucker point.
-        status: Status of the last inner solve (``kkt``, ``max_iterations``, ``no_descent``).
-        outer: Outer iterations.
-        iterations: Inner iterations, all outer iterations together.
-        evaluations: Function evaluations.
-        violation: Largest hard-goal violation relative to its tolerance (<= 1 feasible).
-    """
-
-    x: np.ndarray
-    feasible: bool
-    converged: bool
-    status: str
-    outer: int
-    iterations: int
-    evaluations: int
-    violation: float
+#: Default step bound of the Newton-metric inner solves [rad or m].
+MAX_STEP = 0.3
+#: Exact Hessian of a hard goal's ball term within this many tolerances of its target,
+#: Gauss-Newton beyond (``docs/design/projection.md``).
+EXACT_WITHIN = 50.0
 
 
 class MeritFunction:
@@ -285,191 +212,6 @@ class MeritFunction:
             hess += self.mu_ang * (dg[act].T @ dg[act])
         hess[np.diag_indices(n)] += diag
         return hess
-
-    # Gauss-Newton part only, kept for callers that want a positive semi-definite model.
-    hessian_estimate = hessian
-
-
-def _inverse(hess: np.ndarray) -> np.ndarray:
-    """Inverse of a symmetric matrix with its eigenvalues lifted to be positive.
-
-    The exact Hessian of a posture problem is indefinite away from a minimum (the residual
-    times the kinematic curvature); lifting the eigenvalues to a small positive floor keeps
-    every step a descent direction, as Step 3 of the projection method needs.
-    """
-    vals, vecs = np.linalg.eigh(0.5 * (hess + hess.T))
-    top = float(np.abs(vals).max(initial=0.0))
-    floor = 1e-6 * max(top, 1.0)
-    vals = np.where(vals < floor, np.maximum(np.abs(vals), floor), vals)
-    return (vecs / vals) @ vecs.T
-
-
-@dataclass(frozen=True)
-class RestartedResult:
-    """Outcome of :func:`minimize_restarted`: the last inner result and the totals."""
-
-    last: ProjectionResult
-    iterations: int
-    restarts: int
-
-
-def minimize_restarted(
-    fun_and_grad,  # noqa: ANN001
-    hessian,  # noqa: ANN001
-    x0: np.ndarray,
-    constraints: LinearConstraints,
-    options: ProjectionOptions,
-    restart_every: int,
-) -> RestartedResult:
-    """The projection method restarted every few iterations with a fresh H_0.
-
-    Far from a solution the curvature of a posture problem changes quickly (the arm swings
-    through large angles), and BFGS spends most of its iterations relearning it. Restarting
-    Step 0 with H_0 = (Gauss-Newton Hessian)^-1 at the current point keeps the metric right;
-    between restarts the BFGS updates of eq. 28 refine it. ``restart_every`` large is the
-    plain method.
-
-    Args:
-        fun_and_grad: Objective, x -> (f, g).
-        hessian: x -> Hessian estimate (n, n), symmetric positive definite.
-        x0: Feasible start (n,).
-        constraints: Linear constraints over x.
-        options: Inner options; ``max_iterations`` is the total budget.
-        restart_every: Iterations between restarts, >= 1.
-
-    Returns:
-        The last inner result (its status tells whether a KKT point was reached).
-    """
-    budget = options.max_iterations
-    inner = replace(options, max_iterations=max(1, min(restart_every, budget)))
-    x, total, restarts = np.array(x0, dtype=float), 0, 0
-    known: tuple[float, np.ndarray] | None = None
-    while True:
-        res = minimize_projection(
-            fun_and_grad, x, constraints, inner, H0=_inverse(hessian(x)), start=known
-        )
-        total += res.iterations
-        restarts += 1
-        x = res.x
-        known = (res.fun, res.grad)
-        if res.status != "max_iterations" or total >= budget:
-            return RestartedResult(res, total, restarts)
-
-
-def _update_multipliers(
-    merit,  # noqa: ANN001 - MeritFunction or NewtonMerit
-    balls: list[np.ndarray],
-    ang: np.ndarray,
-    opt: MultiplierOptions,
-    prev_ball: float,
-    prev_ang: float,
-) -> tuple[float, float]:
-    """First-order multiplier updates (Hestenes-Powell; Rockafellar for g <= 0).
-
-    Each penalty grows by ``opt.growth`` when its residual did not fall by
-    ``opt.decrease``. Returns the residual norms (ball, angular) for the next call.
-    """
-    for k, e in enumerate(balls):
-        lam = merit.lam_ball[k]
-        unset = lam is None or lam.size == 0
-        merit.lam_ball[k] = (np.zeros_like(e) if unset else lam) + merit.mu_ball * e
-    if ang.size:
-        lam_a = merit.lam_ang if merit.lam_ang.size else np.zeros_like(ang)
-        merit.lam_ang = np.maximum(0.0, lam_a + merit.mu_ang * ang)
-    ball_norm = max((float(np.linalg.norm(e)) for e in balls), default=0.0)
-    ang_norm = float(np.maximum(ang, 0.0).max(initial=0.0))
-    if ball_norm > opt.decrease * prev_ball:
-        merit.mu_ball *= opt.growth
-    if ang_norm > opt.decrease * prev_ang:
-        merit.mu_ang *= opt.growth
-    return ball_norm, ang_norm
-
-
-def solve_with_multipliers(
-    problem: ReducedProblem,
-    x0: np.ndarray,
-    constraints: LinearConstraints,
-    options: MultiplierOptions | None = None,
-) -> MultiplierResult:
-    """Minimise the task objective subject to its hard goals, within the linear constraints.
-
-    Args:
-        problem: The reduced task.
-        x0: Feasible start for the linear constraints (n,).
-        constraints: Joint limits and linear joint constraints over x.
-        options: Method-of-multipliers settings.
-
-    Returns:
-        The final point and why the method stopped. An unreachable hard goal ends with
-        ``feasible = False`` at the point where the penalty gave up: the best compromise
-        the penalty drove towards.
-    """
-    opt = options or MultiplierOptions()
-    merit = MeritFunction(problem, opt.shrink)
-    # Newton steps (a restart at every iteration) when the Hessian is exact; otherwise
-    # let BFGS learn the missing curvature between restarts.
-    restart = 1 if merit.exact else 5
-    merit.mu_ball = opt.penalty
-    merit.mu_ang = opt.penalty_angular
-    x = np.array(x0, dtype=float)
-    iterations = 0
-    prev_ball, prev_ang = np.inf, np.inf
-    res: ProjectionResult | None = None
-    outer = 0
-    best_x, best_violation = x.copy(), np.inf
-    stalled, last_worst = 0, np.inf
-    for outer in range(1, opt.max_outer + 1):
-        run = minimize_restarted(
-            merit, merit.hessian, x, constraints, opt.inner, opt.restart_every or restart
-        )
-        res = run.last
-        iterations += run.iterations
-        x = res.x
-        balls, ang, worst = merit.violations(x)
-        if worst < best_violation:
-            best_x, best_violation = x.copy(), worst
-        # An unreachable goal: the penalty grows but the error no longer shrinks.
-        stalled = stalled + 1 if worst > 1.0 and worst >= 0.95 * last_worst else 0
-        last_worst = worst
-        if stalled >= 2:
-            break
-        if worst <= 1.0 and res.status != "max_iterations":
-            return MultiplierResult(
-                x=x,
-                feasible=True,
-                converged=res.status == "kkt",
-                status=res.status,
-                outer=outer,
-                iterations=iterations,
-                evaluations=merit.evaluations,
-                violation=worst,
-            )
-        prev_ball, prev_ang = _update_multipliers(merit, balls, ang, opt, prev_ball, prev_ang)
-        if max(merit.mu_ball, merit.mu_ang) > opt.max_penalty:
-            break
-    assert res is not None  # internal invariant: max_outer >= 1
-    return MultiplierResult(
-        x=best_x,
-        feasible=best_violation <= 1.0,
-        converged=False,
-        status=res.status,
-        outer=outer,
-        iterations=iterations,
-        evaluations=merit.evaluations,
-        violation=best_violation,
-    )
-
-
-# ------------------------------------------------------------------------------------------
-# The Newton metric: projected Newton inner solves on the same merit function
-# ------------------------------------------------------------------------------------------
-
-
-#: Default step bound of the Newton-metric inner solves [rad or m].
-MAX_STEP = 0.3
-#: A solve that stalls this close to feasibility (largest violation / tolerance) is
-#: finished by :func:`_restore`.
-RESTORE_WITHIN = 1.1
 
 
 class NewtonMerit:
@@ -724,7 +466,7 @@ class NewtonMerit:
         ends, is modelled by both (at s = 0 the closest point's piece is the largest, so
         the model has the merit's gradient, and its minimiser is a descent direction).
         With a slack z_i >= max(0, lambda_i / mu + c_ik + a_ik^T s) per row it is a small
-        strictly convex QP (:func:`posture.solvers.projection.solve_qp`); pieces that
+        strictly convex QP (:func:`~posture.solvers.projection.qp.solve_qp`); pieces that
         cannot reach zero within the step bound are left out.
 
         Args:
@@ -734,7 +476,7 @@ class NewtonMerit:
         """
         model = self._model
         if model is None:
-            return _newton_step(h, g, free)
+            return newton_step(h, g, free)
         h0, g0, c, a, extra, lam, mu, x = model
         n = g0.size
         cap = self.max_step
@@ -770,11 +512,11 @@ class NewtonMerit:
         cons[m + count + n :, :n] = -eye
         bound[m + count + n :] = -lo
         hinv = np.zeros((n + count, n + count))
-        hinv[:n, :n] = _lifted_inverse(h0)
+        hinv[:n, :n] = lifted_inverse(h0)
         hinv[n:, n:] = np.eye(count) / mu
         y = solve_qp(hinv, np.concatenate([g0, np.zeros(count)]), cons, bound)
         if y is None:  # pragma: no cover - a rounding breakdown of the QP
-            return _newton_step(h, g, free)
+            return newton_step(h, g, free)
         return y[:n]
 
     # Feasibility --------------------------------------------------------------------------
@@ -802,248 +544,6 @@ class NewtonMerit:
 
 
 #: :func:`projected_newton` stops (``no_descent``) when the merit fell by less than
-#: STALL_DECREASE (1 + |f|) over the last STALL_WINDOW iterations.
-STALL_WINDOW = 10
-STALL_DECREASE = 1e-5
-#: :func:`solve_with_multipliers_newton` gives up (infeasible) when an inner solve stalls
-#: with a hard goal farther than this many tolerances (5 cm for a 0.1 mm reach).
-GIVE_UP = 500.0
-
-
-def _lift(h: np.ndarray) -> np.ndarray:
-    """H itself if positive definite, else with its eigenvalues lifted (see _inverse)."""
-    try:
-        np.linalg.cholesky(h)
-        return h
-    except np.linalg.LinAlgError:
-        vals, vecs = np.linalg.eigh(0.5 * (h + h.T))
-        floor = 1e-6 * max(float(np.abs(vals).max(initial=0.0)), 1.0)
-        return (vecs * np.maximum(np.abs(vals), floor)) @ vecs.T
-
-
-def _lifted_inverse(h: np.ndarray) -> np.ndarray:
-    """Inverse of h, its eigenvalues lifted positive where it is not positive definite."""
-    try:
-        low = np.linalg.cholesky(h)
-    except np.linalg.LinAlgError:
-        vals, vecs = np.linalg.eigh(0.5 * (h + h.T))
-        floor = 1e-6 * max(float(np.abs(vals).max(initial=0.0)), 1.0)
-        return (vecs / np.maximum(np.abs(vals), floor)) @ vecs.T
-    inv_low = np.linalg.inv(low)
-    return inv_low.T @ inv_low
-
-
-def _newton_step(h: np.ndarray, g: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """Newton step on the free joints, -Z (Z^T H Z)^-1 Z^T g, eigenvalues lifted positive."""
-    s = np.zeros_like(g)
-    if free.any():
-        s[free] = -np.linalg.solve(_lift(h[np.ix_(free, free)]), g[free])
-    return s
-
-
-def projected_newton(
-    merit,  # noqa: ANN001
-    x0: np.ndarray,
-    max_iterations: int = 100,
-    gtol: float = 1e-7,
-    delta1: float = 1e-4,
-) -> NewtonResult:
-    """Projected Newton on the bounds, :func:`posture.solvers.compiled.projected_newton`.
-
-    The same iteration (Bertsekas's eps-active bounds fixed, every other bound released,
-    the step taken along the projected arc with Armijo backtracking and quadratic
-    interpolation, Powell's delta1), with the generic merit's direction
-    (:meth:`NewtonMerit.direction`) and step bound (``merit.max_step`` per joint), and a
-    stop (``no_descent``) when the merit fell by less than :data:`STALL_DECREASE`
-    (1 + |f|) over :data:`STALL_WINDOW` iterations, which happens when the iterate creeps
-    along a kink (a link pressed against an obstacle's edge).
-    """
-    return compiled_projected_newton(
-        merit, x0, max_iterations, gtol, delta1, STALL_WINDOW, STALL_DECREASE, _newton_step
-    )
-
-
-def _estimate_newton_multipliers(merit: NewtonMerit, x: np.ndarray, cutoff: float) -> None:
-    """Least-squares multipliers at x: min |Z^T (grad f + De^T lam + dG^T nu)|, nu >= 0.
-
-    f is the objective without the hard terms; the ball rows enter with their residual
-    Jacobians, the inequality rows that hold (g >= -``cutoff``) with theirs, and Z keeps
-    the joints no bound holds (the fused solver's estimate, with inequalities). Negative
-    inequality multipliers are clipped to zero. At a Kuhn-Tucker point this is the
-    exact multiplier, so a warm start from a solved posture needs no penalty detour.
-    """
-    kin = merit.kinematics(x)
-    idx = merit.idx
-    _, grad = merit.problem.objective(x)
-    rows, sizes = [], []
-    for goal in merit.ball:
-        rows.append(goal.jacobian(kin)[:, idx])
-        sizes.append(goal.residual(kin).size)
-    g = None
-    if merit.angular or merit.clearance is not None:
-        g, dg, _, _ = merit._inequalities(kin)
-        near = g >= -cutoff
-        rows.append(dg[near])
-    if not rows:
-        return
-    a = np.vstack(rows)
-    held = ((x <= merit.lower) & (grad > 0.0)) | ((x >= merit.upper) & (grad < 0.0))
-    a[:, held] = 0.0
-    normal = a @ a.T + 1e-12 * np.eye(a.shape[0])
-    try:
-        np.linalg.cholesky(normal)
-    except np.linalg.LinAlgError:
-        return
-    sol = -np.linalg.solve(normal, a @ grad)
-    start = 0
-    for k, size in enumerate(sizes):
-        merit.lam_ball[k] = sol[start : start + size]
-        start += size
-    if g is not None:
-        lam = np.zeros(g.size)
-        lam[near] = np.maximum(sol[start:], 0.0)
-        merit.lam_ang = lam
-
-
-def _restore(merit: NewtonMerit, x: np.ndarray) -> tuple[np.ndarray, float]:
-    """Gauss-Newton projection of a nearly feasible x onto the hard constraints.
-
-    The method of multipliers approaches its constraints from the infeasible side; where
-    the merit is not smooth (a link along an obstacle's edge) the last micrometres can
-    stall the inner solves. Each step here is the smallest joint change (within the
-    limits) that satisfies the linearised constraints: the balls' tangent half-spaces at
-    95 % of the tolerance, the inequalities with a 1e-4 (in tolerances) margin. A few
-    micrometres' correction changes the objective by its multipliers times as much.
-
-    Returns:
-        The last point and its worst violation / tolerance (<= 1: feasible).
-    """
-    idx = merit.idx
-    worst = merit.violations(x)[2]
-    for _ in range(3):
-        if worst <= 1.0:
-            break
-        kin = merit.kinematics(x)
-        rows, bounds = [], []
-        for goal in merit.ball:
-            r = goal.residual(kin)
-            norm = math.sqrt(float(r @ r))
-            if norm > 0.0:
-                rows.append((r / norm) @ goal.jacobian(kin)[:, idx])
-                bounds.append(0.95 * goal.tolerance - norm)
-        if merit.has_rows:
-            g, dg, _, _ = merit._inequalities(kin)
-            near = g > -1.0
-            rows.extend(dg[near])
-            bounds.extend(-1e-4 - g[near])
-        n = idx.size
-        eye = np.eye(n)
-        cons = np.vstack([np.array(rows).reshape(-1, n), eye, -eye])
-        rhs = np.concatenate([np.array(bounds), merit.upper - x, x - merit.lower])
-        step = solve_qp(eye, np.zeros(n), cons, rhs)
-        if step is None:  # pragma: no cover - the linearisation has no feasible step
-            break
-        x = np.clip(x + step, merit.lower, merit.upper)
-        worst = merit.violations(x)[2]
-    return x, worst
-
-
-def solve_with_multipliers_newton(
-    problem: ReducedProblem,
-    x0: np.ndarray,
-    options: MultiplierOptions | None = None,
-    estimate: bool = True,
-) -> MultiplierResult:
-    """:func:`solve_with_multipliers` with projected-Newton inner solves (bounds only).
-
-    The inner problems are the same augmented Lagrangians; each is minimised over the
-    joint limits by :func:`posture.solvers.compiled.projected_newton` on
-    :class:`NewtonMerit` (a Newton metric instead of the BFGS/DFP estimate of the
-    projection method). As in the fused solver (:mod:`posture.solvers.compiled`), the
-    early subproblems are inexact (Kuhn-Tucker tolerance ``INNER_GTOL``, divided by 10 at
-    each outer iteration down to ``options.inner.gtol``; the subproblem that meets every
-    hard constraint is then solved to ``gtol``) and a start within ``ESTIMATE_WITHIN``
-    tolerances of every hard goal begins with least-squares multipliers.
-
-    Args:
-        problem: The reduced task; its linear constraints must be bounds only.
-        x0: Start within the bounds (n,).
-        options: Settings (``inner.max_iterations`` caps each inner solve at 100).
-        estimate: Whether to estimate the multipliers at a start near feasibility.
-
-    Returns:
-        The final point and why the method stopped (as :func:`solve_with_multipliers`).
-    """
-    from posture.solvers.compiled import ESTIMATE_WITHIN, EXACT_WITHIN, INNER_GTOL
-
-    opt = options or MultiplierOptions()
-    merit = NewtonMerit(problem, opt.shrink, EXACT_WITHIN)
-    merit.mu_ball = opt.penalty
-    merit.mu_ang = opt.penalty_angular
-    gtol = opt.inner.gtol
-    inner = min(opt.inner.max_iterations, 100)
-    x = np.clip(np.array(x0, dtype=float), merit.lower, merit.upper)
-    iterations = 0
-    prev_ball, prev_ang = np.inf, np.inf
-    best: tuple[float, np.ndarray, str] | None = None
-    stalled, last_worst = 0, np.inf
-    tol = max(gtol, INNER_GTOL)
-    if estimate and merit.violations(x)[2] <= ESTIMATE_WITHIN:
-        _estimate_newton_multipliers(merit, x, 1.0)
-    outer = 0
-    status = "max_iterations"
-    for outer in range(1, opt.max_outer + 1):
-        res = projected_newton(merit, x, inner, tol)
-        iterations += res.iterations
-        balls, ang, worst = merit.violations(res.x)
-        if worst <= 1.0 and res.status != "max_iterations" and tol > gtol:
-            res = projected_newton(merit, res.x, inner, gtol)
-            iterations += res.iterations
-            balls, ang, worst = merit.violations(res.x)
-        tol = max(gtol, 0.1 * tol)
-        x, status = res.x, res.status
-        if best is None or worst < best[0]:
-            best = (worst, x.copy(), status)
-        # An unreachable goal: the penalty grows but the error no longer shrinks.
-        stalled = stalled + 1 if worst > 1.0 and worst >= 0.95 * last_worst else 0
-        last_worst = worst
-        if stalled >= 2:
-            break
-        # Blocked: the inner solve stalled (creeping along an obstacle) with a hard goal
-        # still far away, or found no descent at all (a link through a thin board, where
-        # the distance is flat); a larger penalty only presses harder (measured: 3 outer
-        # iterations of 30-100 inner ones without progress on three catalogue tasks).
-        if status == "no_descent" and (worst > GIVE_UP or (worst > 1.0 and res.iterations <= 1)):
-            break
-        if status == "no_descent" and 1.0 < worst <= RESTORE_WITHIN:
-            x, worst = _restore(merit, x)
-            if worst < best[0]:
-                best = (worst, x.copy(), status)
-        if worst <= 1.0 and status != "max_iterations":
-            return MultiplierResult(
-                x=x,
-                feasible=True,
-                converged=status == "kkt",
-                status=status,
-                outer=outer,
-                iterations=iterations,
-                evaluations=merit.evaluations,
-                violation=worst,
-            )
-        prev_ball, prev_ang = _update_multipliers(merit, balls, ang, opt, prev_ball, prev_ang)
-        if max(merit.mu_ball, merit.mu_ang) > opt.max_penalty:
-            break
-    assert best is not None  # internal invariant: max_outer >= 1
-    return MultiplierResult(
-        x=best[1],
-        feasible=best[0] <= 1.0,
-        converged=False,
-        status=best[2],
-        outer=outer,
-        iterations=iterations,
-        evaluations=merit.evaluations,
-        violation=best[0],
-    )
 
 
 class FeasibilityMerit:
@@ -1083,3 +583,232 @@ class FeasibilityMerit:
                 if second is not None:
                     h += 2.0 * second[np.ix_(idx, idx)]
         return f, grad, h
+
+
+# ------------------------------------------------------------------------------------------
+# The compiled back-end: a fused task packed for the kernels
+# ------------------------------------------------------------------------------------------
+
+
+def _fused_goal(goal: Goal) -> tuple[str, np.ndarray] | None:
+    """The goal as a frame point target (frame, target (3,) [m]), or None off the fused path."""
+    if type(goal) is not PositionGoal:
+        return None
+    return goal.frame, goal.target
+
+
+def _fused_cost(term: object) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """A cost term as sum_i w_i(d_i) d_i^2, d = q - centre: (centre, below, above), each (nq,).
+
+    ``below``/``above`` are the weights for d < 0 and d >= 0, the term's own weight not
+    applied; None when the term has no such form (it then leaves the fused path).
+    """
+    if type(term) is DiscomfortCost and term.exponent == 2.0:
+        return term._neutral, term._below, term._above
+    if type(term) is EffortCost and term.exponent == 2.0:
+        return term._reference, term._weights, term._weights
+    return None
+
+
+class CompiledTask:
+    """A task of position goals and quadratic joint costs, packed for the kernels.
+
+    Use :func:`compile_task`, which returns ``None`` for tasks outside this form. The
+    chains and the target-independent arrays are shared by every copy of one structure
+    (:meth:`retarget`); the kernels' work buffers are per thread
+    (:func:`posture.solvers.state.thread_buffers`).
+
+    Attributes:
+        idx: q indices of the variables, (n,).
+        q: The full posture whose other joints stay fixed, (nq,).
+        lower: Lower bounds of the variables, (n,).
+        upper: Upper bounds of the variables, (n,).
+        quad: Quadratic costs, (centre, below, above) over the variables, weighted.
+        soft: Soft goals, (frame id, target (3,) [m], weight).
+        hard: Hard goals, (frame id, target (3,) [m]).
+        radius: Ball radius of each hard goal, ``shrink`` x tolerance [m].
+        tolerance: Tolerance of each hard goal [m].
+        exact_within: Exact ball Hessian within this distance of each hard target [m].
+        evaluations: Merit evaluations of the solves of this copy.
+    """
+
+    def __init__(
+        self, task: Task, q_fixed: np.ndarray, chains: kernels.Chains, shrink: float = 0.9
+    ):
+        human = task.human
+        self.idx = task.active
+        self.q = q_fixed.copy()
+        self.lower = human.lower[self.idx].copy()
+        self.upper = human.upper[self.idx].copy()
+        idx = self.idx
+        # Quadratic joint costs: f = sum_i w_i(d_i) d_i^2 with d = x - c.
+        self.quad: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        for term in task.bound_costs:
+            if not term.weight:
+                continue
+            form = _fused_cost(term)
+            assert form is not None  # internal invariant: compile_task checked every term
+            centre, below, above = form
+            self.quad.append((centre[idx], term.weight * below[idx], term.weight * above[idx]))
+        self.soft = [
+            (human.frame_id(_fused_goal(g)[0]), _fused_goal(g)[1].copy(), g.weight)
+            for g in task.goals
+            if not g.hard and g.weight
+        ]
+        self.hard = [
+            (human.frame_id(_fused_goal(g)[0]), _fused_goal(g)[1].copy()) for g in task.hard_goals
+        ]
+        self.radius = [shrink * g.tolerance for g in task.hard_goals]
+        self.tolerance = [g.tolerance for g in task.hard_goals]
+        self.exact_within = [EXACT_WITHIN * g.tolerance for g in task.hard_goals]
+        self.evaluations = 0
+        self._chains = chains
+        where = {int(qi): i for i, qi in enumerate(chains.q_index)}
+        self._var = np.array([where.get(int(qi), -1) for qi in self.idx], dtype=np.int64)
+        self._static_arrays = self._static()
+
+    def retarget(self, task: Task, q_fixed: np.ndarray) -> CompiledTask:
+        """A copy for another task of the same structure, with its targets and fixed joints.
+
+        The same structure: goal frames, kinds, weights and tolerances, bound costs and
+        active joints (:func:`compile_task` checks them).
+        """
+        twin = copy.copy(self)
+        twin.q = q_fixed.copy()
+        twin.soft = [
+            (fid, _fused_goal(g)[1].copy(), w)
+            for (fid, _, w), g in zip(
+                self.soft, [g for g in task.goals if not g.hard and g.weight], strict=True
+            )
+        ]
+        twin.hard = [
+            (fid, _fused_goal(g)[1].copy())
+            for (fid, _), g in zip(self.hard, task.hard_goals, strict=True)
+        ]
+        twin.evaluations = 0
+        return twin
+
+    def native_problem(self) -> tuple:
+        """The task as the arrays of :func:`posture.solvers.projection.kernels.solve`.
+
+        Returns:
+            (model, goals, quad, tolerance, work): the chain arrays with this copy's fixed
+            joint values, the goal table (targets (k, 3), weights, hard flags, radii, exact
+            distances), the cost arrays, the tolerances and this thread's work buffers.
+        """
+        chains = self._chains
+        m, n, k = chains.parent.size, self.idx.size, len(self.soft) + len(self.hard)
+        work = thread_buffers(("fused", m, n, k), lambda: _work_buffers(m, n, k))
+        model = (
+            chains.parent,
+            chains.kind,
+            chains.axis,
+            chains.rotation,
+            chains.translation,
+            self._var,
+            self.q[chains.q_index].copy(),
+            chains.frame_joint,
+            chains.frame_offset,
+            chains.ancestor,
+        )
+        target = np.array([t for _, t, _ in self.soft] + [t for _, t in self.hard])
+        weight, hard, radius, exact, tolerance, quad = self._static_arrays
+        return model, (target.reshape(-1, 3), weight, hard, radius, exact), quad, tolerance, work
+
+    def _static(self) -> tuple:
+        """The target-independent arrays of :meth:`native_problem` (shared by copies)."""
+        k_soft, k = len(self.soft), len(self.soft) + len(self.hard)
+        weight = np.array([w for _, _, w in self.soft] + [0.0] * len(self.hard))
+        hard = np.arange(k) >= k_soft
+        radius = np.zeros(k)
+        radius[k_soft:] = self.radius
+        exact = np.zeros(k)
+        exact[k_soft:] = self.exact_within
+        tolerance = np.ones(k)
+        tolerance[k_soft:] = self.tolerance
+        n = self.idx.size
+        if self.quad:
+            quad = tuple(np.array([t[i] for t in self.quad]).reshape(-1, n) for i in range(3))
+        else:
+            quad = (np.zeros((0, n)), np.zeros((0, n)), np.zeros((0, n)))
+        return weight, hard, radius, exact, tolerance, quad
+
+    def predict(self, x0: np.ndarray) -> np.ndarray | None:
+        """The SQP predictor's posture on the hard goals' targets, or None.
+
+        A posture near the constrained minimum that meets every hard goal to within 10
+        tolerances (:func:`posture.solvers.projection.kernels.predict`); None without hard
+        goals or if the predictor did not converge.
+        """
+        if not self.hard:
+            return None
+        model, goals, quad, _, work = self.native_problem()
+        counter = np.zeros(1, dtype=np.int64)
+        x, ok, _ = kernels.predict(
+            np.clip(np.asarray(x0, dtype=float), self.lower, self.upper),
+            self.lower,
+            self.upper,
+            model,
+            goals,
+            quad,
+            work,
+            60,
+            10.0 * min(self.tolerance),
+            5e-2,
+            counter,
+        )
+        return x if ok else None
+
+
+def _work_buffers(m: int, n: int, k: int) -> tuple:
+    """Work buffers of the kernels: chain placements and axes, a frame's Jacobian, residuals."""
+    return (
+        np.zeros((m, 3, 3)),
+        np.zeros((m, 3)),
+        np.zeros((m, 3)),
+        np.zeros(3),
+        np.zeros((6, n)),
+        np.zeros((3, n)),
+        np.zeros((k, 3)),
+    )
+
+
+def compile_task(task: Task, q_fixed: np.ndarray) -> CompiledTask | None:
+    """A :class:`CompiledTask` if the task has only the terms it fuses, else None.
+
+    Fused: goals with a frame point target (:func:`_fused_goal`), costs with a joint
+    quadratic form (:func:`_fused_cost`), joint limits; no linear joint constraints, no
+    obstacles. The structure is built once per (bound costs, goal kinds, variables) and
+    kept in :data:`posture.solvers.state.STRUCTURES`; a sweep or a viewer solves copies of
+    one task that differ in their targets only (``Task.with_goal_target`` shares the costs).
+    """
+    if task.constraints or task.obstacles:
+        return None
+    if not all(_fused_goal(g) is not None for g in task.goals):
+        return None
+    bound = task.bound_costs
+    key = (
+        "fused",
+        id(bound),
+        tuple((g.frame, g.hard, g.weight, g.tolerance) for g in task.goals),
+        task.active.tobytes(),
+    )
+    human = task.human
+    entry = STRUCTURES.get(human, key)
+    if entry is not None and entry[0] is bound:
+        return entry[1].retarget(task, q_fixed)
+    for term in bound:
+        if _fused_cost(term) is None:
+            return None
+    frames = [_fused_goal(g)[0] for g in task.goals if not g.hard and g.weight]
+    frames += [_fused_goal(g)[0] for g in task.hard_goals]
+    fids = tuple(human.frame_id(frame) for frame in frames)
+    chains = STRUCTURES.get(human, ("chains", fids))
+    if chains is None:
+        chains = kernels.native_chains(human.model, list(fids))
+        if chains is None:  # pragma: no cover - Human admits only the joints the kernels know
+            return None
+        STRUCTURES.put(human, ("chains", fids), chains)
+    merit = CompiledTask(task, q_fixed, chains)
+    STRUCTURES.put(human, key, (bound, merit.retarget(task, q_fixed)))
+    return merit

@@ -1,4 +1,4 @@
-"""method = "projection": Zhao-Badler mode, Mi et al. mode, strategies, warm starts."""
+"""method = "projection": Zhao-Badler mode, Mi et al. mode, strategies, warm starts, metrics."""
 
 from __future__ import annotations
 
@@ -11,8 +11,10 @@ from posture import LinearConstraint, PositionGoal, Task, load_human, solve
 from posture.costs import DiscomfortCost, TorqueCost
 from posture.goals import DirectionGoal
 from posture.humans import Human
-from posture.solvers.augmented_lagrangian import NewtonMerit, projected_newton
-from posture.solvers.compiled import compile_task
+from posture.solvers.projection import ProjectionOptions
+from posture.solvers.projection.merit import NewtonMerit, compile_task
+from posture.solvers.projection.newton import projected_newton
+from posture.solvers.projection.strategies import _hardened_start, newton_applies
 from posture.solvers.reduced import ReducedProblem
 from posture.task import catalogue_tasks
 from tests.utils import finite_difference
@@ -154,9 +156,7 @@ def test_bad_strategy() -> None:
 OBSTACLE_TASKS = ("reach_past_shelf_edge", "reach_into_box", "reach_under_table", "look_past_panel")
 
 
-def test_newton_and_paper_metrics_find_the_same_posture(full_body, monkeypatch):
-    import posture.solvers.zhao_badler as zb
-
+def test_newton_and_paper_metrics_find_the_same_posture(full_body):
     direction = DirectionGoal(frame="gaze", target=[0.8, -0.2, 0.3], hard=True, tolerance=0.02)
     tasks = (
         _reach(full_body, np.array([0.45, -0.25, 0.1])).replace(
@@ -168,11 +168,9 @@ def test_newton_and_paper_metrics_find_the_same_posture(full_body, monkeypatch):
     )
     for task in tasks:
         problem = ReducedProblem(task, task.initial)
-        assert compile_task(task, task.initial) is None and zb.newton_applies(problem)
+        assert compile_task(task, task.initial) is None and newton_applies(problem)
         newton = solve(task, method="projection")
-        monkeypatch.setattr(zb, "METRIC", "bfgs")
-        paper = solve(task, method="projection")
-        monkeypatch.setattr(zb, "METRIC", "newton")
+        paper = solve(task, method="projection", metric="bfgs")
         assert newton.hard_goals_reached() and paper.hard_goals_reached()
         assert newton.limits_held(tol=0.0)
         assert newton.objective <= paper.objective * (1.0 + 1e-6) + 1e-9
@@ -181,10 +179,8 @@ def test_newton_and_paper_metrics_find_the_same_posture(full_body, monkeypatch):
 
 @pytest.mark.parametrize("name", OBSTACLE_TASKS)
 def test_obstacle_tasks_keep_every_clearance(name: str):
-    import posture.solvers.zhao_badler as zb
-
     task = Task.from_toml(name)
-    assert zb.newton_applies(ReducedProblem(task, task.initial))
+    assert newton_applies(ReducedProblem(task, task.initial))
     result = solve(task, method="projection")
     assert result.hard_goals_reached() and result.limits_held(tol=0.0)
     assert result.info["clear"]
@@ -262,12 +258,10 @@ def test_soft_obstacles_start_from_the_hardened_solution() -> None:
     IPOPT's optimum)."""
     import dataclasses
 
-    from posture.solvers.zhao_badler import _hardened_start
-
     task = Task.from_toml("reach_past_shelf_edge")
     soft = task.replace(obstacles=tuple(dataclasses.replace(o, hard=False) for o in task.obstacles))
-    assert _hardened_start(task, task.initial, 500, 1e-7) is None  # nothing soft
-    held = _hardened_start(soft, soft.initial, 500, 1e-7)
+    assert _hardened_start(task, task.initial, ProjectionOptions()) is None  # nothing soft
+    held = _hardened_start(soft, soft.initial, ProjectionOptions())
     assert held is not None and held.reached and held.info["clear"]
     result = solve(soft, method="projection")
     assert result.reached and result.limits_held(tol=0.0)

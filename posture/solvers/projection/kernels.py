@@ -351,7 +351,7 @@ def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: A
 
 
 @_jit
-def _cholesky(a, low):  # noqa: ANN001, ANN202
+def cholesky(a, low):  # noqa: ANN001, ANN202
     """Lower Cholesky factor of a into low; False if a is not positive definite."""
     m = a.shape[0]
     for j in range(m):
@@ -371,7 +371,7 @@ def _cholesky(a, low):  # noqa: ANN001, ANN202
 
 
 @_jit
-def _cholesky_apply(low, b, out):  # noqa: ANN001, ANN202
+def cholesky_apply(low, b, out):  # noqa: ANN001, ANN202
     """Solve (low low^T) out = b."""
     m = b.shape[0]
     for i in range(m):
@@ -390,9 +390,9 @@ def _cholesky_apply(low, b, out):  # noqa: ANN001, ANN202
 def _cholesky_solve(hf, gf, step):  # noqa: ANN001, ANN202
     """Solve step = -hf^-1 gf by Cholesky; False (step unset) if hf is not positive definite."""
     low = np.zeros(hf.shape)
-    if not _cholesky(hf, low):
+    if not cholesky(hf, low):
         return False
-    _cholesky_apply(low, gf, step)
+    cholesky_apply(low, gf, step)
     for i in range(step.shape[0]):
         step[i] = -step[i]
     return True
@@ -526,19 +526,19 @@ def _sqp_step(x, lo, hi, g, w, res, jh, d, lam):  # noqa: ANN001, ANN202
             wf[a, a] += 1e-9
         # W_F^-1 [g_F, J_F^T] from one Cholesky factorisation.
         low = np.zeros((nf, nf))
-        if not _cholesky(wf, low):
+        if not cholesky(wf, low):
             return False
         wg = np.empty(nf)
         rhs = np.empty(nf)
         for a in range(nf):
             rhs[a] = -g[idx[a]]
-        _cholesky_apply(low, rhs, wg)  # wg = -W^-1 g
+        cholesky_apply(low, rhs, wg)  # wg = -W^-1 g
         wj = np.empty((m, nf))
         col = np.empty(nf)
         for i in range(m):
             for a in range(nf):
                 rhs[a] = jh[i, idx[a]]
-            _cholesky_apply(low, rhs, col)
+            cholesky_apply(low, rhs, col)
             for a in range(nf):
                 wj[i, a] = col[a]  # W^-1 J^T, row i
         schur = np.empty((m, m))
@@ -579,7 +579,7 @@ def _sqp_step(x, lo, hi, g, w, res, jh, d, lam):  # noqa: ANN001, ANN202
 
 
 @_jit
-def _predict(x0, lo, hi, model, goals, quad, work, max_iterations, reach, settle, counter):  # noqa: ANN001, ANN202, E501
+def predict(x0, lo, hi, model, goals, quad, work, max_iterations, reach, settle, counter):  # noqa: ANN001, ANN202, E501
     """SQP predictor: a posture on the hard goals' targets, near the objective's minimum.
 
     Sequential quadratic programming on min f s.t. x(q) = p over the bounds, globalised
@@ -975,7 +975,7 @@ def _predicted(
     """
     target, weight, hard, radius = goals[0], goals[1], goals[2], goals[3]
     n_goals = hard.shape[0]
-    x, ok, its = _predict(
+    x, ok, its = predict(
         x0, lo, hi, model, goals, quad, work, 60, 10.0 * _smallest(tolerance, hard), 5e-2, counter
     )
     if not ok:
@@ -1144,29 +1144,3 @@ def solve(
     )
     total += total2
     return x2, f2, s2, second, outer + outer2, total, counter[0]
-
-
-def warm(verbose: bool = True) -> float:
-    """Compile the kernels (numba caches them on disk) by one solve; returns the seconds.
-
-    ``make install`` runs this once (``python -m posture.solvers.native``), so that the
-    first solve of a session does not wait for the compiler.
-    """
-    import time
-
-    from posture.solvers import solve
-    from posture.task import Task
-
-    if verbose:
-        print("compiling posture's solver kernels with numba (once per install)...", flush=True)
-    t0 = time.perf_counter()
-    result = solve(Task.from_toml("reach_right_hand"))
-    elapsed = time.perf_counter() - t0
-    if verbose:
-        state = "reached" if result.reached else "NOT reached"
-        print(f"solver kernels ready in {elapsed:.1f} s (test solve {state})", flush=True)
-    return elapsed
-
-
-if __name__ == "__main__":
-    warm()

@@ -1,4 +1,4 @@
-"""Tests of the Zhao-Badler / Goldfarb projection minimiser."""
+"""The Zhao-Badler / Goldfarb projection minimiser (BFGS/DFP, section 4.1)."""
 
 from __future__ import annotations
 
@@ -9,15 +9,14 @@ from hypothesis import strategies as st
 from scipy.optimize import Bounds, minimize
 
 from posture.exceptions import InvalidInput
-from posture.solvers.projection import (
-    LinearConstraints,
-    ProjectionOptions,
+from posture.solvers.projection.bfgs import (
+    BFGSOptions,
     ProjectionResult,
     _bfgs_update,
     _dfp_update,
     minimize_projection,
-    solve_qp,
 )
+from posture.solvers.projection.constraints import LinearConstraints
 
 # --------------------------------------------------------------------------------------
 # Helpers
@@ -99,7 +98,7 @@ def test_bound_quadratic_with_minimiser_on_bounds() -> None:
         assert res.multiplier(kind, i) == pytest.approx(mu, abs=1e-6)
         assert res.multiplier(kind, i) > 0.0  # right sign for an active inequality
     assert res.multiplier("upper", 2) == 0.0
-    assert res.kkt_residual() <= ProjectionOptions().gtol
+    assert res.kkt_residual() <= BFGSOptions().gtol
     assert np.linalg.norm(lagrangian_gradient(res, cons)) <= 1e-7
     assert res.x[0] == -1.0 and res.x[3] == 1.0  # exactly on the bounds
 
@@ -198,7 +197,7 @@ def test_fletcher_rule_picks_the_update(D: np.ndarray, expect_bfgs: bool) -> Non
     def fg(x: np.ndarray) -> tuple[float, np.ndarray]:
         return 0.5 * float(x @ (D * x)), D * x
 
-    opts = ProjectionOptions(H0_scale=1.0, max_iterations=1)
+    opts = BFGSOptions(H0_scale=1.0, max_iterations=1)
     res = minimize_projection(fg, np.ones(3), None, opts)
     assert res.iterations == 1 and res.status == "max_iterations"
     assert (res.n_bfgs, res.n_dfp) == ((1, 0) if expect_bfgs else (0, 1))
@@ -220,7 +219,7 @@ def test_forced_update_formula(update: str) -> None:
     n = 6
     Q = random_spd(rng, n, cond=100.0)
     x_star = rng.standard_normal(n)
-    opts = ProjectionOptions(update=update, max_iterations=500)
+    opts = BFGSOptions(update=update, max_iterations=500)
     res = minimize_projection(quadratic(Q, Q @ x_star), np.zeros(n), None, opts)
     assert res.status == "kkt"
     np.testing.assert_allclose(res.x, x_star, atol=1e-6)
@@ -262,7 +261,7 @@ def test_constraint_added_then_dropped(H0_scale: float | None) -> None:
 
     rec = Recorder()
     cons = LinearConstraints(upper=[5.0, 1.5])
-    opts = ProjectionOptions(H0_scale=H0_scale)
+    opts = BFGSOptions(H0_scale=H0_scale)
     res = minimize_projection(fg, np.zeros(2), cons, opts, callback=rec)
     assert rec.xs[0][1] == 1.5  # first iterate lands exactly on the bound
     assert res.n_added >= 1 and res.n_dropped >= 1
@@ -316,7 +315,7 @@ def test_degenerate_vertex(x0: list[float]) -> None:
 def test_max_iterations_status() -> None:
     x0 = np.array([-1.2, 1.0, -1.2, 1.0])
     res = minimize_projection(
-        rosenbrock, x0, None, ProjectionOptions(max_iterations=5, record_history=True)
+        rosenbrock, x0, None, BFGSOptions(max_iterations=5, record_history=True)
     )
     assert res.status == "max_iterations"
     assert res.iterations == 5
@@ -324,7 +323,7 @@ def test_max_iterations_status() -> None:
     assert all(b <= a for a, b in zip(res.history, res.history[1:], strict=False))
     assert res.fun < rosenbrock(x0)[0]
 
-    res0 = minimize_projection(rosenbrock, x0, None, ProjectionOptions(max_iterations=0))
+    res0 = minimize_projection(rosenbrock, x0, None, BFGSOptions(max_iterations=0))
     assert res0.status == "max_iterations" and res0.iterations == 0
     np.testing.assert_array_equal(res0.x, x0)
 
@@ -333,7 +332,7 @@ def test_bounded_rosenbrock_reaches_kkt_point() -> None:
     n = 13
     x0 = np.tile([-1.2, 1.0], 7)[:n]
     cons = LinearConstraints(lower=np.full(n, -2.0), upper=np.full(n, 0.8))
-    res = minimize_projection(rosenbrock, x0, cons, ProjectionOptions(max_iterations=500))
+    res = minimize_projection(rosenbrock, x0, cons, BFGSOptions(max_iterations=500))
     assert res.status == "kkt"
     assert res.kkt_residual() <= 1e-8
     assert np.all(res.multipliers >= -1e-8)
@@ -385,7 +384,7 @@ def test_malformed_constraints_raise(kwargs: dict, match: str) -> None:
 )
 def test_bad_options_raise(kwargs: dict, match: str) -> None:
     with pytest.raises(InvalidInput, match=match):
-        ProjectionOptions(**kwargs)
+        BFGSOptions(**kwargs)
 
 
 def test_bad_calls_raise() -> None:
@@ -434,7 +433,7 @@ def random_problem(seed: int, n: int, n_eq: int, n_ineq: int):
 def test_iterates_stay_feasible_and_descend(seed: int, n: int, n_eq: int, n_ineq: int) -> None:
     fg, cons, x0 = random_problem(seed, n, n_eq, n_ineq)
     rec = Recorder()
-    res = minimize_projection(fg, x0, cons, ProjectionOptions(record_history=True), rec)
+    res = minimize_projection(fg, x0, cons, BFGSOptions(record_history=True), rec)
     xs = [res.x] + rec.xs
     for x in xs:
         assert np.all(x >= cons.lower) and np.all(x <= cons.upper)  # exactly
@@ -495,91 +494,11 @@ def test_agrees_with_slsqp(seed: int) -> None:
     np.testing.assert_allclose(res.x, ref.x, atol=1e-5)
 
 
-# --------------------------------------------------------------------------------------
-# The dense QP of the Newton-metric step (Goldfarb and Idnani's dual method)
-# --------------------------------------------------------------------------------------
-
-
-def _random_qp(rng: np.random.Generator, n: int, m: int):
-    M = rng.normal(size=(n, n))
-    Q = M @ M.T / n + 0.05 * np.eye(n)
-    p = 3.0 * rng.normal(size=n)
-    C = rng.normal(size=(m, n))
-    # Feasible by construction: a point with slack on half of the rows.
-    b = C @ rng.normal(size=n) + rng.uniform(0.0, 1.0, m) * (rng.uniform(size=m) < 0.5)
-    return Q, p, C, b
-
-
-def test_solve_qp_meets_the_kuhn_tucker_conditions():
-    from scipy.optimize import nnls
-
-    rng = np.random.default_rng(3)
-    active_counts = []
-    for _ in range(60):
-        n, m = int(rng.integers(2, 16)), int(rng.integers(1, 30))
-        Q, p, C, b = _random_qp(rng, n, m)
-        x = solve_qp(np.linalg.inv(Q), p, C, b)
-        assert x is not None
-        slack = b - C @ x
-        assert slack.min() >= -1e-9 * (1.0 + np.abs(b).max())
-        # Stationarity with non-negative multipliers on the active rows.
-        active = slack <= 1e-8 * (1.0 + np.abs(b).max())
-        grad = Q @ x + p
-        if active.any():
-            mu, residual = nnls(C[active].T, -grad)
-            assert residual <= 1e-7 * (1.0 + np.linalg.norm(grad))
-        else:
-            assert np.linalg.norm(grad) <= 1e-9 * (1.0 + np.linalg.norm(p))
-        active_counts.append(int(active.sum()))
-    assert max(active_counts) >= 3 and min(active_counts) == 0
-
-
-def test_solve_qp_unconstrained_and_infeasible():
-    Q = np.diag([2.0, 4.0])
-    p = np.array([-2.0, 4.0])
-    free = solve_qp(np.linalg.inv(Q), p, np.zeros((0, 2)), np.zeros(0))
-    np.testing.assert_allclose(free, [1.0, -1.0])
-    # x0 <= 0 and x0 >= 1 cannot both hold.
-    rows = np.array([[1.0, 0.0], [-1.0, 0.0]])
-    assert solve_qp(np.linalg.inv(Q), p, rows, np.array([0.0, -1.0])) is None
-
-
-def test_solve_qp_matches_proxsuite() -> None:
-    """The compiled dual active-set QP (own: ~9 us against ~200 us for a proxsuite dense
-    QP set up per call, on these 13-variable Newton-step problems) gives proxsuite's
-    minimiser."""
-    import proxsuite
-
-    rng = np.random.default_rng(4)
-    for n, m in ((5, 3), (13, 15), (13, 40)):
-        a = rng.normal(size=(n, n))
-        hess = a @ a.T + n * np.eye(n)
-        grad = rng.normal(size=n) * 3.0
-        cons = rng.normal(size=(m, n))
-        cons /= np.linalg.norm(cons, axis=1)[:, None]
-        upper = rng.random(m) * 0.1
-        rows = np.vstack([cons, np.eye(n), -np.eye(n)])
-        bounds = np.concatenate([upper, 0.3 * np.ones(n), 0.3 * np.ones(n)])
-        mine = solve_qp(np.linalg.inv(hess), grad, rows, bounds)
-        qp = proxsuite.proxqp.dense.QP(n, 0, m + n)
-        qp.settings.eps_abs = 1e-11
-        qp.settings.verbose = False
-        box = np.vstack([cons, np.eye(n)])
-        qp.init(
-            hess, grad, None, None, box,
-            np.concatenate([-1e20 * np.ones(m), -0.3 * np.ones(n)]),
-            np.concatenate([upper, 0.3 * np.ones(n)]),
-        )  # fmt: skip
-        qp.solve()
-        assert mine is not None
-        np.testing.assert_allclose(mine, qp.results.x, atol=1e-8)
-
-
 def test_point_feasible_set_is_a_kkt_point() -> None:
     """As many independent equalities as variables (nearly parallel rows): the feasible set
     is one point, reached and reported as a Kuhn-Tucker point (a case hypothesis found)."""
     fg, cons, x0 = random_problem(8730, 2, 2, 0)
-    res = minimize_projection(fg, x0, cons, ProjectionOptions())
+    res = minimize_projection(fg, x0, cons, BFGSOptions())
     assert res.status == "kkt", res.message
     np.testing.assert_allclose(cons.A_eq @ res.x, cons.b_eq, atol=1e-10)
     assert np.linalg.norm(lagrangian_gradient(res, cons)) <= 1e-6

@@ -18,10 +18,29 @@ from scipy import optimize
 
 from posture.exceptions import InvalidInput
 from posture.result import Result
-from posture.solvers.global_search import seeded_starts
-from posture.solvers.locking import serialised
+from posture.solvers.options import SolverOptions, integer
+from posture.solvers.projection.strategies import seeded_starts
 from posture.solvers.reduced import ReducedProblem
+from posture.solvers.state import evaluation_lock
 from posture.task import Task
+
+
+@dataclass(frozen=True)
+class ScipyOptions(SolverOptions):
+    """Settings of :func:`solve_slsqp` and :func:`solve_lbfgsb`.
+
+    Attributes:
+        max_iterations: Most iterations of each SciPy run, >= 1.
+        starts: Starts of SLSQP with hard goals (the first is q0), >= 1; unused by L-BFGS-B.
+        seed: Seed of the extra starts, >= 0.
+    """
+
+    max_iterations: int = integer(500, minimum=1)
+    starts: int = integer(4, minimum=1)
+    seed: int = integer(0, minimum=0)
+
+
+_DEFAULTS = ScipyOptions()
 
 
 @dataclass(frozen=True)
@@ -79,26 +98,24 @@ def _slsqp(fun, x0, bounds, constraints, max_iterations: int) -> _Run:  # noqa: 
     return _Run(x, int(res.nit), success, str(res.message))
 
 
-@serialised
-def solve_slsqp(
-    task: Task,
-    q0: np.ndarray,
-    max_iterations: int = 500,
-    starts: int = 4,
-    seed: int = 0,
-) -> Result:
+def solve_slsqp(task: Task, q0: np.ndarray, options: ScipyOptions = _DEFAULTS) -> Result:
     """Minimise the task objective with SLSQP, hard goals as constraints.
 
     Args:
         task: The task.
         q0: Start posture (within limits), (nq,).
-        max_iterations: Per SLSQP run.
-        starts: Number of starts (the first is ``q0``); the best feasible one wins.
-        seed: Seed of the extra starts.
+        options: Iterations per SLSQP run, starts (the first is ``q0``; the best feasible
+            one wins) and the seed of the extra starts.
 
     Returns:
         The best :class:`Result` found.
     """
+    # The goals and costs evaluate on human.data (posture.solvers.state).
+    with evaluation_lock(task.human):
+        return _solve_slsqp(task, q0, options.max_iterations, options.starts, options.seed)
+
+
+def _solve_slsqp(task: Task, q0: np.ndarray, max_iterations: int, starts: int, seed: int) -> Result:
     t0 = time.perf_counter()
     reduced = _Reduced(task, q0)
     x0 = q0[reduced.active]
@@ -159,9 +176,13 @@ def solve_slsqp(
     )
 
 
-@serialised
-def solve_lbfgsb(task: Task, q0: np.ndarray, max_iterations: int = 500, **_: object) -> Result:
+def solve_lbfgsb(task: Task, q0: np.ndarray, options: ScipyOptions = _DEFAULTS) -> Result:
     """Minimise soft goals and costs within joint limits with L-BFGS-B.
+
+    Args:
+        task: The task.
+        q0: Start posture (within limits), (nq,).
+        options: ``max_iterations`` of the run (``starts`` and ``seed`` are unused).
 
     Raises:
         InvalidInput: If the task has hard goals or linear constraints (L-BFGS-B handles
@@ -172,6 +193,11 @@ def solve_lbfgsb(task: Task, q0: np.ndarray, max_iterations: int = 500, **_: obj
             "method: 'lbfgsb' handles soft goals and joint limits only; this task has "
             "hard goals or linear constraints, use method 'slsqp'"
         )
+    with evaluation_lock(task.human):
+        return _solve_lbfgsb(task, q0, options.max_iterations)
+
+
+def _solve_lbfgsb(task: Task, q0: np.ndarray, max_iterations: int) -> Result:
     t0 = time.perf_counter()
     reduced = _Reduced(task, q0)
     res = optimize.minimize(
@@ -218,3 +244,6 @@ def _result(
         method=method,
         info={**info, "clear": ev.clear, "clearances": ev.clearances},
     )
+
+
+__all__ = ["ScipyOptions", "solve_lbfgsb", "solve_slsqp"]

@@ -1,0 +1,39 @@
+"""The options of ``method = "projection"``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from posture.solvers.options import SolverOptions, choice, integer, number
+from posture.task import STRATEGIES
+
+#: Metrics of the inner solves off the fused path: ``newton`` (projected Newton on the
+#: merit's Hessian, where it applies) or ``bfgs`` (the paper's BFGS/DFP projection method as
+#: written, restarted from a Gauss-Newton H_0; for fidelity studies).
+METRICS = ("newton", "bfgs")
+
+
+@dataclass(frozen=True)
+class ProjectionOptions(SolverOptions):
+    """Settings of :func:`~posture.solvers.projection.solve_projection`.
+
+    Attributes:
+        strategy: ``local`` (from q0 only), ``multistart`` (deterministic seeded starts) or
+            ``sections`` (pre-solved starts over workspace sections, Mi et al.'s GA-DOT).
+        max_iterations: Most iterations of each inner solve, >= 1.
+        starts: Starts of ``multistart`` and ``sections`` (q0 included), >= 1.
+        seed: Seed of the ``multistart`` starts, >= 0.
+        gtol: Kuhn-Tucker tolerance on the projected gradient, > 0.
+        metric: Metric of the inner solves off the fused path (:data:`METRICS`).
+    """
+
+    strategy: str = choice("local", STRATEGIES["projection"])
+    max_iterations: int = integer(500, minimum=1)
+    starts: int = integer(4, minimum=1)
+    seed: int = integer(0, minimum=0)
+    gtol: float = number(1e-7, positive=True)
+    metric: Literal["newton", "bfgs"] = choice("newton", METRICS)
+
+
+__all__ = ["METRICS", "ProjectionOptions"]
