@@ -1,13 +1,10 @@
-"""One solve at a time per human model: the solvers' entry points hold its lock.
+"""One IPOPT solve at a time per human model: its entry points hold the human's lock.
 
-A :class:`~posture.humans.Human` keeps state its solves share: the Pinocchio data of its
-kinematics, the solvers' data and compiled work buffers (``solver_cache``), and the IPOPT
-NLPs of its model, whose bound obstacles and iterate monitor are per solve. Two threads
-solving tasks of one human at once would overwrite each other's (wrong postures from the
-projection method, an aborted process from IPOPT: ``tests/solvers/test_locking.py``), so
-every solver entry point is :func:`serialised`: threads are safe, and run one after the
-other. For parallel solves use processes (the study runner and Dask do), each with its
-own human.
+IPOPT's NLPs of a model are shared by its solves (bound obstacles, iterate monitor), so the
+IPOPT and multi-objective entry points are :func:`serialised`: threads are safe, and run one
+after the other. The projection and SciPy solvers keep their workspaces in
+:mod:`posture.solvers.state` instead. For parallel IPOPT solves use processes (the study
+runner and Dask do), each with its own human.
 """
 
 from __future__ import annotations

@@ -24,7 +24,6 @@ References:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -43,12 +42,11 @@ from posture.solvers.projection.constraints import (
     feasible_point,
     snap,
 )
-from posture.solvers.projection.linesearch import FunAndGrad, line_search
+from posture.solvers.projection.linesearch import FunAndGrad
+from posture.solvers.projection.steps import Callback, run_steps
 
 __all__ = [
     "BFGSOptions",
-    "Callback",
-    "FunAndGrad",
     "ProjectionResult",
     "RestartedResult",
     "Status",
@@ -58,13 +56,6 @@ __all__ = [
 
 #: Why the solver stopped.
 Status = Literal["kkt", "max_iterations", "no_descent"]
-#: Called after every iteration with a copy of the new iterate (n,) and its f.
-Callback = Callable[[np.ndarray, float], None]
-
-# cos of the angle between s and -g below which s is not trusted as a descent direction.
-_DESCENT_COS = 1e-10
-# sigma^T y below this times ||sigma|| ||y|| carries no usable curvature.
-_CURVATURE = 1e-12
 
 _NO_CONSTRAINTS = LinearConstraints()
 
@@ -259,49 +250,6 @@ def _feasible_start(x0: np.ndarray, prep: PreparedConstraints, options: BFGSOpti
     return _solve(distance, xf, prep, inner, None).x
 
 
-# --------------------------------------------------------------------------------------
-# The algorithm
-# --------------------------------------------------------------------------------------
-
-
-def _bfgs_update(H: np.ndarray, sigma: np.ndarray, Hy: np.ndarray, sy: float, yHy: float) -> None:
-    """Eq. 28 in place: H += ((1 + y'Hy/s'y) s s' - s (Hy)' - Hy s') / s'y.
-
-    Written as H += w s' + s w' with w = (1 + y'Hy/s'y) s / (2 s'y) - Hy / s'y, so the
-    rank-two term is formed once and is exactly symmetric.
-    """
-    inv = 1.0 / sy
-    w = sigma * (0.5 * (1.0 + yHy * inv) * inv) - Hy * inv
-    W = np.multiply.outer(w, sigma)
-    W += W.T
-    H += W
-
-
-def _dfp_update(H: np.ndarray, sigma: np.ndarray, Hy: np.ndarray, sy: float, yHy: float) -> None:
-    """Eq. 29 in place: H += s s' / s'y - Hy (Hy)' / y'Hy."""
-    H += np.multiply.outer(sigma / sy, sigma)
-    H -= np.multiply.outer(Hy / yHy, Hy)
-
-
-def _evaluate_start(fg: FunAndGrad, x: np.ndarray) -> tuple[float, np.ndarray]:
-    out = fg(x)
-    try:
-        f, g = out
-    except (TypeError, ValueError):
-        raise InvalidInput(
-            f"fun_and_grad must return a pair (f, gradient), got {type(out).__name__}"
-        ) from None
-    f = float(f)
-    g = np.array(g, dtype=float)
-    if g.shape != x.shape:
-        raise InvalidInput(
-            f"fun_and_grad returned a gradient of shape {g.shape}, expected {x.shape}"
-        )
-    if not math.isfinite(f) or not np.isfinite(g).all():
-        raise InvalidInput("fun_and_grad returned a non-finite f or gradient at x0")
-    return f, g
-
-
 def _solve(
     fg: FunAndGrad,
     x: np.ndarray,
@@ -311,362 +259,32 @@ def _solve(
     H0: np.ndarray | None = None,
     start: tuple[float, np.ndarray] | None = None,
 ) -> ProjectionResult:
-    n = prep.n
-    lower, upper = prep.lower, prep.upper
-    has_bounds = prep.has_bounds
-    G, gb = prep.G, prep.gb
-    m = G.shape[0]
-    d1, d2 = opt.delta1, opt.delta2
-    gtol, xtol = opt.gtol, opt.xtol
-    max_it, max_ls = opt.max_iterations, opt.max_line_search
-    update = opt.update
-    ftol_feas = opt.feasibility_tol
-
-    x = np.array(x, dtype=float)
-    if start is not None:
-        f, g = float(start[0]), np.array(start[1], dtype=float)
-        n_eval = 0
-    else:
-        f, g = _evaluate_start(fg, x)
-        n_eval = 1
-    history: list[float] | None = [f] if opt.record_history else None
-
-    # ---- Step 0: active set at x0 and H_q^0 by eq. 27 applied q times to H_0 = c I.
-    if H0 is not None:
-        auto_scale = False
-        H = 0.5 * (H0 + H0.T)
-        c = float(np.trace(H)) / n
-    else:
-        auto_scale = opt.H0_scale is None
-        c = 1.0 if auto_scale else float(opt.H0_scale)
-        H = np.eye(n) * c
-    act = ActiveSet(n, m)
-    eye = np.eye(n)
-
-    def add_to_H(a: np.ndarray, coord: int) -> bool:
-        """Eq. 27: H <- H - H a a^T H / a^T H a; False if a^T H a is not positive."""
-        nonlocal H
-        Ha = H[:, coord] * a[coord] if coord >= 0 else H @ a
-        aHa = float(a @ Ha)
-        if not aHa > 1e-14 * c:
-            return False
-        H -= np.multiply.outer(Ha / aHa, Ha)
-        if coord >= 0:
-            # H_q a = 0 exactly for a bound normal: keep the zero row/column exact.
-            H[coord, :] = 0.0
-            H[:, coord] = 0.0
-        return True
-
-    def activate(kind: str, index: int, coord: int, sign: float) -> bool:
-        nonlocal H
-        if coord >= 0:
-            a = eye[coord] * sign
-        elif kind == KIND_EQ:
-            a = prep.E[index]
-        else:
-            a = G[index]
-        if not act.add(a, kind, index, coord, sign):
-            return False
-        if not add_to_H(a, coord):
-            H = c * act.projector()
-        return True
-
-    for i in np.flatnonzero(prep.fixed):
-        activate(KIND_FIXED, int(i), int(i), 1.0)
-    for r in range(prep.E.shape[0]):
-        activate(KIND_EQ, r, -1, 0.0)
-    if has_bounds:
-        free = ~prep.fixed
-        for i in np.flatnonzero(free & (x <= lower)):
-            activate(KIND_LOWER, int(i), int(i), -1.0)
-        for i in np.flatnonzero(free & (x >= upper)):
-            activate(KIND_UPPER, int(i), int(i), 1.0)
-    if m:
-        for r in np.flatnonzero(gb - G @ x <= ftol_feas):
-            activate(KIND_INEQ, int(r), -1, 0.0)
-
-    ratio = np.empty(n)
-    ratio_g = np.empty(m)
-    ignore_b = np.zeros(n, dtype=bool)  # degenerate blockers, see Step 4
-    ignore_g = np.zeros(m, dtype=bool)
-    n_ignored = n_degenerate = 0
-    n_bfgs = n_dfp = n_added = n_dropped = n_resets = n_skipped = 0
-    first_update = True
-    it = 0
-    status: Status = "max_iterations"
-    message = ""
-    alpha = np.zeros(0)
-    pg = g
-    fresh = True  # alpha and pg belong to the current x and active set
-
-    while True:
-        fresh = True
-        # ---- Step 1: alpha = (A_q^T A_q)^-1 A_q^T g and the projected gradient.
-        q = act.q
-        neq = act.neq
-        if q == 0:
-            alpha = np.zeros(0)
-            pg = g
-        elif act.n_gen == 0:
-            # Only +-e_i columns: A_q^T A_q = I, alpha_j = sign_j g_i, P_q zeroes them.
-            idx = act.coord[:q]
-            alpha = act.sign[:q] * g[idx]
-            pg = g.copy()
-            pg[idx] = 0.0
-        else:
-            Aq = act.A[:, :q]
-            Mq = act.M[:q, :q]
-            alpha = Mq @ (g @ Aq)
-            pg = g - Aq @ alpha
-            pg[act.bound_active] = 0.0
-            if q >= pg.size:
-                # n independent normals leave no null space: P_q = 0 exactly. With nearly
-                # parallel rows the rounding of (A_q^T A_q)^-1 would leave a residual that
-                # no step can remove (found by the property test: two equalities in 2-D).
-                pg[:] = 0.0
-        pgn = math.sqrt(float(pg @ pg))
-        # Release score alpha_j a_jj^{-1/2} of the droppable (inequality) columns: the
-        # norm of the projected gradient after releasing j alone (Goldfarb 1969).
-        k = -1
-        rmax = 0.0
-        if q > neq:
-            r = alpha[neq:q]
-            if act.n_gen:
-                r = r / np.sqrt(np.diagonal(act.M)[neq:q])
-            kk = int(r.argmax())
-            rmax = float(r[kk])
-            k = neq + kk
-        if pgn <= gtol and rmax <= gtol:
-            status = "kkt"
-            message = "Kuhn-Tucker point: projected gradient and multipliers within gtol"
-            break
-        if it >= max_it:
-            status = "max_iterations"
-            message = f"reached max_iterations = {max_it}"
-            break
-        # H_q g = H_q P_q g in exact arithmetic; using P_q g keeps the rounding of
-        # H_q a_j ~ 0 times the (possibly large) alpha out of the direction.
-        Hg = H @ pg
-        hgn = math.sqrt(float(Hg @ Hg))
-
-        # ---- Step 2: drop the constraint that most wants release (eq. 25).
-        if rmax > gtol and (pgn <= gtol or hgn <= 0.5 * c * rmax):
-            u, mkk = act.remove(k)
-            # P_{q-1} a a^T P_{q-1} / a^T P_{q-1} a = u u^T / M_kk; scaled by c so that
-            # the released direction gets the metric of the rest of H.
-            H += np.multiply.outer(u * (c / mkk), u)
-            # u is orthogonal to the remaining bound normals only to rounding (unless
-            # only bounds were active): keep their rows/columns of H exactly zero.
-            H[act.bound_active, :] = 0.0
-            H[:, act.bound_active] = 0.0
-            n_dropped += 1
-            if n_ignored:
-                ignore_b[:] = False
-                ignore_g[:] = False
-                n_ignored = 0
-            continue
-
-        # ---- Step 3: s = -H_q g, largest feasible step lambda, line search.
-        s = -Hg
-        if q:
-            if act.n_gen:
-                Aq = act.A[:, :q]
-                # Keep s exactly in the null space of the active normals; H_q a = 0 only
-                # holds to rounding and equalities must hold at every iterate.
-                s -= Aq @ (act.M[:q, :q] @ (s @ Aq))
-            # s_i = 0 exactly at active bounds: iterates stay on them and the ratio
-            # test below can skip them by s_i != 0.
-            s[act.bound_active] = 0.0
-        gs = float(g @ s)
-        sn = math.sqrt(float(s @ s))
-        if not gs < -_DESCENT_COS * pgn * sn:
-            # H_q lost positive definiteness on the null space: restart from c P_q.
-            H = c * act.projector()
-            s = -c * pg
-            gs = -c * pgn * pgn
-            sn = c * pgn
-            n_resets += 1
-        lam = math.inf
-        block_kind = ""
-        block_index = -1
-        if has_bounds:
-            # Bounds +-e_i: lambda_i = (u_i - x_i) / s_i or (l_i - x_i) / s_i. Active
-            # bounds have s_i = 0 exactly. A bound approached at a rounding-level rate
-            # is implied by the active constraints (degenerate vertex): it cannot block,
-            # and clipping keeps x_i on it.
-            t = np.where(s > 0.0, upper, lower)
-            t -= x
-            ratio.fill(math.inf)
-            moving = np.abs(s) > 1e-13 * sn
-            if n_ignored:
-                moving &= ~ignore_b
-            np.divide(t, s, out=ratio, where=moving)
-            jb = int(ratio.argmin())
-            if ratio[jb] < lam:
-                lam = max(float(ratio[jb]), 0.0)
-                block_kind = KIND_UPPER if s[jb] > 0.0 else KIND_LOWER
-                block_index = jb
-        if m:
-            Gs = G @ s
-            slack = gb - G @ x
-            np.maximum(slack, 0.0, out=slack)
-            moving = Gs > 1e-13 * sn
-            moving &= ~act.ineq_active
-            if n_ignored:
-                moving &= ~ignore_g
-            ratio_g.fill(math.inf)
-            np.divide(slack, Gs, out=ratio_g, where=moving)
-            jg = int(ratio_g.argmin())
-            if ratio_g[jg] < lam:
-                lam = float(ratio_g[jg])
-                block_kind = KIND_INEQ
-                block_index = jg
-        gmax = min(1.0, lam)
-        # A step to the blocking constraint at rounding level is taken without the
-        # line-search test, which rounding would decide.
-        force = (
-            gmax == lam
-            and block_index >= 0
-            and gmax * sn < 1e-8
-            and gmax * sn <= 1e-14 * (1.0 + float(np.abs(x).max()))
-        )
-        block_coord = -1
-        block_value = 0.0
-        if gmax == lam and block_kind in (KIND_LOWER, KIND_UPPER):
-            block_coord = block_index
-            block_value = float(
-                upper[block_index] if block_kind == KIND_UPPER else lower[block_index]
-            )
-        if lam == 0.0:
-            gamma, x_new, f_new, g_new, ev = 0.0, x, f, g, 0
-            if block_coord >= 0:
-                x_new = x.copy()
-                x_new[block_coord] = block_value
-        else:
-            gamma, x_new, f_new, g_new, ev = line_search(
-                fg,
-                x,
-                f,
-                s,
-                gs,
-                gmax,
-                prep,
-                block_coord,
-                block_value,
-                force,
-                d1,
-                d2,
-                max_ls,
-            )
-        n_eval += ev
-        fresh = False
-        if gamma is None or x_new is None or f_new is None or g_new is None:
-            status = "no_descent"
-            message = "line search found no step satisfying sufficient decrease"
-            break
-        sigma = x_new - x
-        y = g_new - g
-        x, f, g = x_new, f_new, g_new
-        it += 1
-        added = gamma == lam and block_index >= 0
-        sy = float(sigma @ y)
-        ss = float(sigma @ sigma)
-        if first_update and auto_scale and sy > 0.0:
-            # Shanno-Phua: H_q is still c P_q; choose c from the first measured
-            # curvature, sigma^T y / y^T P_q y, whether or not the step hit a constraint.
-            Hy = H @ y
-            yHy = float(y @ Hy)
-            if yHy > 0.0:
-                rho = sy / yHy
-                H *= rho
-                c *= rho
-                first_update = False
-
-        if added:
-            # ---- Step 4: add the blocking constraint and apply eq. 27 to H_q^i.
-            coord = block_index if block_kind != KIND_INEQ else -1
-            sign = 1.0 if block_kind == KIND_UPPER else -1.0
-            if activate(block_kind, block_index, coord, sign if coord >= 0 else 0.0):
-                n_added += 1
-                if n_ignored:
-                    ignore_b[:] = False
-                    ignore_g[:] = False
-                    n_ignored = 0
-            else:
-                # Degenerate vertex: the blocking normal is (numerically) a combination
-                # of the active ones, so it is implied by them and s approaches it only
-                # at a rounding-level rate. Ignore it until the active set changes; the
-                # clipping to the bounds keeps every iterate feasible.
-                if coord >= 0:
-                    ignore_b[coord] = True
-                else:
-                    ignore_g[block_index] = True
-                n_ignored += 1
-                n_degenerate += 1
-        else:
-            # ---- Step 5: BFGS (eq. 28) or DFP (eq. 29) by Fletcher's rule.
-            yy = float(y @ y)
-            if sy > _CURVATURE * math.sqrt(ss * yy):
-                Hy = H @ y
-                yHy = float(y @ Hy)
-                if yHy < 0.0:
-                    # H_q is not positive definite on the null space any more.
-                    c = sy / yy
-                    H = c * act.projector()
-                    n_resets += 1
-                elif (sy >= yHy and update != "dfp") or update == "bfgs":
-                    _bfgs_update(H, sigma, Hy, sy, yHy)
-                    n_bfgs += 1
-                else:
-                    _dfp_update(H, sigma, Hy, sy, yHy)
-                    n_dfp += 1
-            else:
-                n_skipped += 1
-        _record(history, callback, x, f)
-        if not added and math.sqrt(ss) <= xtol * (1.0 + math.sqrt(float(x @ x))):
-            status = "no_descent"
-            message = f"step below xtol = {xtol:g}"
-            break
-
-    if not fresh:
-        # The loop ended after a step: multipliers of the final point and active set.
-        alpha, pg = _first_order(act, g)
+    """Steps 0-5 from a feasible x (:func:`~posture.solvers.projection.steps.run_steps`)."""
+    out = run_steps(fg, x, prep, opt, callback, H0, start)
+    run = out.run
     return _result(
         prep,
-        act,
-        x,
-        f,
-        g,
-        status,
-        message,
-        it,
-        n_eval,
-        alpha,
-        pg,
-        (n_bfgs, n_dfp, n_added, n_dropped, n_resets, n_skipped, n_degenerate),
-        history,
+        run.act,
+        run.x,
+        run.f,
+        run.g,
+        out.status,
+        out.message,
+        out.iterations,
+        run.n_eval,
+        out.alpha,
+        out.projected_grad,
+        (
+            run.n_bfgs,
+            run.n_dfp,
+            run.n_added,
+            run.n_dropped,
+            run.n_resets,
+            run.n_skipped,
+            run.n_degenerate,
+        ),
+        out.history,
     )
-
-
-def _record(
-    history: list[float] | None, callback: Callback | None, x: np.ndarray, f: float
-) -> None:
-    if history is not None:
-        history.append(f)
-    if callback is not None:
-        callback(x.copy(), f)
-
-
-def _first_order(act: ActiveSet, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Step 1 quantities: alpha (q,) and the projected gradient P_q g (n,)."""
-    q = act.q
-    if q == 0:
-        return np.zeros(0), g.copy()
-    Aq = act.A[:, :q]
-    alpha = act.M[:q, :q] @ (g @ Aq)
-    pg = g - Aq @ alpha
-    pg[act.bound_active] = 0.0
-    return alpha, pg
 
 
 def _result(

@@ -1,21 +1,20 @@
-r"""The fused projected-Newton solver of :mod:`posture.solvers.compiled`, in machine code.
+r"""The compiled back-end of the projection method: numba kernels, one call per solve.
 
-Profiling the NumPy version on the reach suite (100 targets, right grip of ``full_body``)
-put its floor at about 1.5 ms a target: some 30 Newton iterations and 50 merit evaluations,
-each evaluation 27 µs and each direction 13 µs, nearly all of it Python and NumPy call
-overhead on 13-by-13 arrays. The arithmetic itself is a few microseconds. This module
-compiles the same algorithm with numba (LLVM): the kinematic chains of the goal frames, the
-merit function with its gradient and exact Hessian, the projected-Newton iterations, the
-method of multipliers and the feasibility-first fallback, one call per solve.
+For fused tasks (frame point targets, joint quadratic costs) everything runs in machine
+code: the kinematic chains of the goal frames, the merit with its gradient and exact
+Hessian (``_merit``, the function of :class:`~posture.solvers.projection.merit.NewtonMerit`),
+projected Newton (``_projected_newton``, the compiled
+:func:`~posture.solvers.projection.newton.projected_newton`), the method of multipliers
+(``_multipliers``, the compiled
+:func:`~posture.solvers.projection.multipliers.method_of_multipliers` with the Newton
+schedule), the SQP predictor (:func:`predict`) and the feasibility-first fallback
+(:func:`solve`). Cholesky factorisations (:func:`cholesky`, :func:`cholesky_apply`) serve
+the QP of :mod:`~posture.solvers.projection.qp` too.
 
-Why own kinematics here: a Pinocchio call from compiled code is not possible, and from
-Python each call costs more than the chain's whole forward pass. The chains are read from
-the Pinocchio model (joint placements, axes, frame placements) when a task is compiled, and
-a test checks positions and Jacobians against Pinocchio to 1e-12.
-
-Joints supported: revolute about x, y, z or any axis, prismatic along x, y, z or any axis
-(every joint of ``full_body`` and ``iowa15``). Other joint types return ``None`` from
-:func:`native_chains`, and the solver stays in NumPy.
+Own kinematics: a Pinocchio call from compiled code is not possible, so the chains are read
+from the Pinocchio model (joint placements, axes, frame placements) when a task is compiled
+(:func:`native_chains`); joints: revolute and prismatic about any axis. Every kernel takes
+arrays and tuples of arrays only and releases the GIL (:func:`posture.jit.jit`).
 
 Status codes of :func:`solve`: 0 ``kkt``, 1 ``max_iterations``, 2 ``no_descent``.
 """
@@ -226,8 +225,8 @@ def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: A
     """Merit value; gradient into g (n,) and, with want_h, the Hessian into h (n, n).
 
     ``mode`` 0: soft goals, quadratic costs and the hard goals' augmented-Lagrangian ball
-    terms (compiled.CompiledTask.__call__). ``mode`` 1: the feasibility problem, hard
-    goals as unit-weight soft goals and nothing else (compiled.CompiledTask.feasibility).
+    terms (``merit.NewtonMerit``). ``mode`` 1: the feasibility problem, hard goals as
+    unit-weight soft goals and nothing else (``merit.FeasibilityMerit`` without its 1e-9 I).
     """
     parent, kind, axis, rotation, translation, var, q = model[:7]
     frame_joint, frame_offset, ancestor = model[7:10]
@@ -585,9 +584,7 @@ def predict(x0, lo, hi, model, goals, quad, work, max_iterations, reach, settle,
     Sequential quadratic programming on min f s.t. x(q) = p over the bounds, globalised
     by the exact penalty f + nu sum_k |r_k| with Armijo backtracking. The Hessian is the
     Lagrangian's (Gauss-Newton of f plus the multiplier-weighted kinematic curvature) where
-    it is positive definite on the free joints, Gauss-Newton of f where not. Measured on
-    the reach suite: 13 iterations from the hanging arm, each about 6 µs; the
-    projected-Newton method of multipliers then finishes in about 4.
+    it is positive definite on the free joints, Gauss-Newton of f where not.
 
     Returns:
         (x, converged, iterations): converged when every |r_k| <= ``reach`` and the last
@@ -687,7 +684,11 @@ def _count_hard(hard):  # noqa: ANN001, ANN202
 def _projected_newton(
     x0, lo, hi, max_iterations, gtol, delta1, mode, model, goals, quad, lam, mu, work, counter
 ):  # noqa: ANN001, ANN202, E501
-    """compiled.projected_newton; returns (x, f, status, iterations), evaluations in counter."""
+    """Projected Newton (``newton.projected_newton`` without its stall rule and step bound).
+
+    Returns:
+        (x, f, status, iterations); the merit evaluations are added to counter[0].
+    """
     n = x0.shape[0]
     x = np.minimum(np.maximum(x0, lo), hi)
     g = np.empty(n)
@@ -869,7 +870,11 @@ def _multipliers(
     loose,
     estimate,
 ):  # noqa: ANN001, ANN202, E501
-    """compiled._multipliers; returns (x, f, status, feasible, outer, iterations)."""
+    """The method of multipliers with the Newton schedule (``multipliers.method_of_multipliers``).
+
+    Returns:
+        (x, f, status, feasible, outer, iterations).
+    """
     radius = goals[3]
     hard = goals[2]
     raw = work[6]
@@ -1048,7 +1053,7 @@ def solve(
     estimate,
     predictor,
 ):  # noqa: ANN001, ANN201, E501
-    """compiled.solve_compiled in one compiled call; with ``predictor``, _predicted first.
+    """A fused task solved (``multipliers.solve_fused``); with ``predictor``, _predicted first.
 
     Returns:
         (x, f, status, feasible, outer, iterations, evaluations).

@@ -1,22 +1,16 @@
-r"""The merit functions of the projection method: the augmented Lagrangian on the reduced problem.
+r"""The merit functions of the projection method: the augmented Lagrangian of a reduced task.
 
-The method of multipliers (:mod:`~posture.solvers.projection.multipliers`) minimises, over
-the joint limits, the augmented Lagrangian of a task: its objective (soft goals, Zhao and
-Badler eq. 1-2, and weighted cost terms) plus the hard goals of Mi et al. 2004 (eq. 17,
-||x(q) - p|| <= epsilon) in two forms:
+The objective (soft goals, Zhao and Badler eq. 1-2, and weighted cost terms) plus the hard
+goals of Mi et al. 2004 (eq. 17) in two forms: *ball residuals* e(q) = r (1 - rho / ||r||)_+
+(rho = ``shrink`` x tolerance) for goals measured in metres, with the term
+lambda . e + mu / 2 |e|^2; *normalised inequalities* g(q) <= 0 (``Goal.constraints``,
+obstacle clearances) with (max(0, lambda + mu g)^2 - lambda^2) / (2 mu) (Rockafellar).
 
-- *ball residuals* for goals measured in metres (position, line, plane, region), with r(q)
-  the goal's residual and rho = ``shrink`` x tolerance: e(q) = r (1 - rho / ||r||)_+, an
-  equality e = 0 with a vector multiplier, term lambda . e + mu / 2 |e|^2;
-- *normalised inequalities* g(q) <= 0 (``Goal.constraints``, obstacle clearances), term
-  (max(0, lambda + mu g)^2 - lambda^2) / (2 mu) (Rockafellar).
-
-Two back-ends compute it. NumPy, on the goal and cost objects: :class:`MeritFunction`
-(value and gradient, Gauss-Newton Hessian for BFGS's H_0), :class:`NewtonMerit` (value,
-gradient and Hessian in one pass, the Newton metric), :class:`FeasibilityMerit` (Mi et al.'s
-CONS-DOT phase 1). Compiled: :class:`CompiledTask`, a task of position goals and quadratic
-joint costs packed as arrays for :mod:`~posture.solvers.projection.kernels`, whose ``_merit``
-computes the same function (``tests/solvers/projection/test_merit.py`` checks both agree).
+NumPy back-end, on the goal and cost objects: :class:`MeritFunction` (value and gradient,
+a Hessian for BFGS's H_0), :class:`NewtonMerit` (value, gradient and Hessian in one pass),
+:class:`FeasibilityMerit` (Mi et al.'s CONS-DOT phase 1). Compiled back-end:
+:class:`CompiledTask`, a task of frame point targets and joint quadratic costs packed for
+:mod:`~posture.solvers.projection.kernels`, whose ``_merit`` is the same function.
 """
 
 from __future__ import annotations
@@ -70,8 +64,6 @@ class MeritFunction:
         self.mu_ang = 0.0
         self.evaluations = 0
 
-    # Pieces ------------------------------------------------------------------------------
-
     def _ball(self, goal: Goal, radius: float, kin) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
         """Ball residual e (k,) and its Jacobian over x (k, n)."""
         r = goal.residual(kin)
@@ -99,8 +91,6 @@ class MeritFunction:
         if not values:
             return np.zeros(0), np.zeros((0, self.idx.size))
         return np.concatenate(values), np.vstack(rows)
-
-    # The merit function --------------------------------------------------------------------
 
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         """Augmented Lagrangian value and gradient over x, (n,)."""
@@ -162,7 +152,8 @@ class MeritFunction:
         Gauss-Newton 2 w J^T J; ball residuals mu De^T De plus the multiplier-weighted
         point curvature (the curvature of the ball map itself is left out); angular
         inequalities their Gauss-Newton part on the active set. Not necessarily positive
-        definite: see :func:`_inverse`.
+        definite (:func:`~posture.solvers.projection.bfgs.minimize_restarted` lifts its
+        eigenvalues).
         """
         kin = self.task.kinematics(self.problem.full(x))
         idx = self.idx
@@ -218,8 +209,9 @@ class NewtonMerit:
     r"""The augmented Lagrangian of :class:`MeritFunction` with its Hessian, in one pass.
 
     ``merit(x, hessian)`` returns (f, gradient (n,), Hessian (n, n) or None); with
-    ``lower``, ``upper`` and ``evaluations`` it is what :func:`projected_newton` (and
-    :func:`posture.solvers.compiled.projected_newton`) minimise. The parts of the Hessian:
+    ``lower``, ``upper`` and ``evaluations`` it is what
+    :func:`~posture.solvers.projection.newton.projected_newton` minimises. The parts of
+    the Hessian:
 
     - cost terms: their diagonal curvature, or the full matrix of those that give one
       (``hessian(kin)``, e.g. the FIRAS term's);
@@ -228,8 +220,7 @@ class NewtonMerit:
     - ball residuals: mu De^T De, plus within ``exact_within`` tolerances of the target
       the ball map's curvature and the multiplier-weighted point curvature (as
       :meth:`MeritFunction.hessian`); Gauss-Newton beyond, where the second-order terms
-      make the Hessian indefinite (the fused solver's rule,
-      :data:`posture.solvers.compiled.EXACT_WITHIN`);
+      make the Hessian indefinite (the fused solver's rule, :data:`EXACT_WITHIN`);
     - normalised inequalities g <= 0 with t = max(0, lambda + mu g): mu dg^T dg on the
       rows with t > 0 plus t times a Hessian of g itself: 2 s J^T J for a direction goal
       (g = s ||r||^2 - 1, its Gauss-Newton part), dg^T dg / (2 (g + 1)) (that part along
@@ -246,10 +237,9 @@ class NewtonMerit:
         exact_within: Exact ball Hessian within this many tolerances of the target.
     """
 
-    #: Largest joint change of one step [rad or m] (:func:`projected_newton`): with
-    #: obstacles the path matters (which side of a board the arm ends on), and the
-    #: linearised clearances hold over short steps only (measured on the four obstacle
-    #: catalogue tasks: 0.3 rad takes the fewest evaluations of 0.1 - 1 rad and none).
+    #: Largest joint change of one step [rad or m]: with obstacles the path matters (which
+    #: side of a board the arm ends on), and the linearised clearances hold over short
+    #: steps only.
     max_step: float = MAX_STEP
 
     def __init__(self, problem: ReducedProblem, shrink: float, exact_within: float = 50.0):
@@ -278,8 +268,6 @@ class NewtonMerit:
         #: Whether the step's model sees the links' end points beside their closest
         #: points (:meth:`direction`).
         self.ends = True
-
-    # Support -----------------------------------------------------------------------------
 
     def kinematics(self, x: np.ndarray):  # noqa: ANN201
         """Kinematics at variables x."""
@@ -327,8 +315,6 @@ class NewtonMerit:
         if not values:
             return np.zeros(0), np.zeros((0, idx.size)), state, extra
         return np.concatenate(values), np.vstack(rows), state, extra
-
-    # The merit function --------------------------------------------------------------------
 
     def __call__(self, x: np.ndarray, hessian: bool = False):  # noqa: ANN204
         """Merit value, gradient (n,) and, with ``hessian``, the Hessian (n, n)."""
@@ -450,9 +436,9 @@ class NewtonMerit:
         With inequality rows the merit is only piecewise twice differentiable: a row whose
         t = lambda + mu g is zero at x has no curvature there, so a plain Newton step runs
         straight through an obstacle that the row would stop one step later, and the line
-        search then cuts the step to a few per cent (measured on ``reach_into_box``: 100
-        iterations of 4-5 evaluations each). Instead the step minimises the merit's model
-        with every row linearised, over the joint limits and a step bound (``max_step``),
+        search then cuts the step to a few per cent. Instead the step minimises the
+        merit's model with every row linearised, over the joint limits and a step bound
+        (``max_step``),
 
         .. math::
 
@@ -518,8 +504,6 @@ class NewtonMerit:
         if y is None:  # pragma: no cover - a rounding breakdown of the QP
             return newton_step(h, g, free)
         return y[:n]
-
-    # Feasibility --------------------------------------------------------------------------
 
     def violations(self, x: np.ndarray) -> tuple[list[np.ndarray], np.ndarray, float]:
         """Ball residuals e, inequality values g and the worst error / tolerance at x."""

@@ -9,14 +9,9 @@ from hypothesis import strategies as st
 from scipy.optimize import Bounds, minimize
 
 from posture.exceptions import InvalidInput
-from posture.solvers.projection.bfgs import (
-    BFGSOptions,
-    ProjectionResult,
-    _bfgs_update,
-    _dfp_update,
-    minimize_projection,
-)
+from posture.solvers.projection.bfgs import BFGSOptions, ProjectionResult, minimize_projection
 from posture.solvers.projection.constraints import LinearConstraints
+from posture.solvers.projection.steps import _bfgs_update, _dfp_update
 
 # --------------------------------------------------------------------------------------
 # Helpers
