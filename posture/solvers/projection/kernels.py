@@ -1149,3 +1149,32 @@ def solve(
     )
     total += total2
     return x2, f2, s2, second, outer + outer2, total, counter[0]
+
+
+def work_buffers(m: int, n: int, k: int) -> tuple:
+    """The ``work`` tuple of the kernels for m chain joints, n variables and k goals.
+
+    Chain placements (m, 3, 3), positions (m, 3) and axes (m, 3); a frame's position (3,)
+    and Jacobian (6, n); a ball residual's Jacobian (3, n); the goals' residuals (k, 3).
+    """
+    return (
+        np.zeros((m, 3, 3)),
+        np.zeros((m, 3)),
+        np.zeros((m, 3)),
+        np.zeros(3),
+        np.zeros((6, n)),
+        np.zeros((3, n)),
+        np.zeros((k, 3)),
+    )
+
+
+__all__ = [
+    "STATUS",
+    "Chains",
+    "cholesky",
+    "cholesky_apply",
+    "native_chains",
+    "predict",
+    "solve",
+    "work_buffers",
+]

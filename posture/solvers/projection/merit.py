@@ -597,10 +597,8 @@ def _fused_cost(term: object) -> tuple[np.ndarray, np.ndarray, np.ndarray] | Non
 class CompiledTask:
     """A task of position goals and quadratic joint costs, packed for the kernels.
 
-    Use :func:`compile_task`, which returns ``None`` for tasks outside this form. The
-    chains and the target-independent arrays are shared by every copy of one structure
-    (:meth:`retarget`); the kernels' work buffers are per thread
-    (:func:`posture.solvers.state.thread_buffers`).
+    Built by :func:`compile_task`. The chains and target-independent arrays are shared by
+    the copies of one structure (:meth:`retarget`); the work buffers are per thread.
 
     Attributes:
         idx: q indices of the variables, (n,).
@@ -630,9 +628,7 @@ class CompiledTask:
         for term in task.bound_costs:
             if not term.weight:
                 continue
-            form = _fused_cost(term)
-            assert form is not None  # internal invariant: compile_task checked every term
-            centre, below, above = form
+            centre, below, above = _fused_cost(term)  # compile_task checked every term
             self.quad.append((centre[idx], term.weight * below[idx], term.weight * above[idx]))
         self.soft = [
             (human.frame_id(_fused_goal(g)[0]), _fused_goal(g)[1].copy(), g.weight)
@@ -682,7 +678,7 @@ class CompiledTask:
         """
         chains = self._chains
         m, n, k = chains.parent.size, self.idx.size, len(self.soft) + len(self.hard)
-        work = thread_buffers(("fused", m, n, k), lambda: _work_buffers(m, n, k))
+        work = thread_buffers(("fused", m, n, k), lambda: kernels.work_buffers(m, n, k))
         model = (
             chains.parent,
             chains.kind,
@@ -744,19 +740,6 @@ class CompiledTask:
         return x if ok else None
 
 
-def _work_buffers(m: int, n: int, k: int) -> tuple:
-    """Work buffers of the kernels: chain placements and axes, a frame's Jacobian, residuals."""
-    return (
-        np.zeros((m, 3, 3)),
-        np.zeros((m, 3)),
-        np.zeros((m, 3)),
-        np.zeros(3),
-        np.zeros((6, n)),
-        np.zeros((3, n)),
-        np.zeros((k, 3)),
-    )
-
-
 def compile_task(task: Task, q_fixed: np.ndarray) -> CompiledTask | None:
     """A :class:`CompiledTask` if the task has only the terms it fuses, else None.
 
@@ -796,3 +779,14 @@ def compile_task(task: Task, q_fixed: np.ndarray) -> CompiledTask | None:
     merit = CompiledTask(task, q_fixed, chains)
     STRUCTURES.put(human, key, (bound, merit.retarget(task, q_fixed)))
     return merit
+
+
+__all__ = [
+    "EXACT_WITHIN",
+    "MAX_STEP",
+    "CompiledTask",
+    "FeasibilityMerit",
+    "MeritFunction",
+    "NewtonMerit",
+    "compile_task",
+]

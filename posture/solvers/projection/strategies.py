@@ -460,3 +460,16 @@ def section_starts(task: Task, problem: ReducedProblem, count: int) -> list:
     library, index = found
     target = task.goals[index].target
     return [problem.start(q) for q in library.nearest(target, count)]
+
+
+__all__ = [
+    "RESTART_EVERY",
+    "SECTIONS",
+    "SectionLibrary",
+    "newton_applies",
+    "run_local",
+    "section_library",
+    "section_starts",
+    "seeded_starts",
+    "solve_projection",
+]
