@@ -18,10 +18,9 @@ link, primitive), g = (margin - d) / tolerance <= 0, with its Jacobian, in the c
 of :meth:`posture.goals.goal.Goal.constraints`.
 
 Both evaluate all their (link, primitive) pairs in one pass
-(:class:`posture.obstacles.links.LinkPairs`): the links' end points from the frames'
-Jacobians and the distances of points, spheres, planes, half-spaces and boxes in compiled
-kernels (:func:`posture.obstacles.primitives.segment_distance_rows`), about 60 us for the
-15 pairs of ``reach_into_box`` instead of 650 us pair by pair.
+(:class:`posture.obstacles.pairs.LinkPairs`: compiled kernels for points, spheres, planes,
+half-spaces and boxes, the NumPy primitives for the others); their CasADi forms are in
+:mod:`posture.obstacles.symbolic`.
 """
 
 from __future__ import annotations
@@ -37,15 +36,11 @@ from posture.costs.cost import CostTerm
 from posture.costs.discomfort import check_weight, option_number, require_bound
 from posture.exceptions import InvalidInput, PostureError
 from posture.humans import Human, Kinematics
+from posture.obstacles.body_links import default_links
 from posture.obstacles.compound import Obstacle
-from posture.obstacles.links import (
-    Link,
-    LinkDistance,
-    LinkPairs,
-    LinkSet,
-    PairDistances,
-    default_links,
-)
+from posture.obstacles.layout import clearance_structure
+from posture.obstacles.links import Link, LinkDistance, LinkSet
+from posture.obstacles.pairs import LinkPairs, PairDistances
 
 
 def firas(rho: float, rho_0: float, eta: float, rho_min: float = 0.0) -> tuple[float, float]:
@@ -142,13 +137,15 @@ class ObstaclePotential(CostTerm):
 
     Attributes:
         obstacles: The obstacles.
-        links: The capsules (default: :func:`posture.obstacles.links.human_links`).
+        links: The capsules (default: :func:`posture.obstacles.body_links.human_links`).
         time: Time [s] at which moving obstacles are placed.
         rho_min: Distance from the margin below which the barrier continues
             quadratically [m] (0: pure barrier, +inf at the margin).
     """
 
     kind = "obstacle"
+    in_task_files = False
+    symbolic_callback = True
     obstacles: Sequence[Obstacle] = ()
     links: Sequence[Link] | None = None
     time: float = 0.0
@@ -171,6 +168,10 @@ class ObstaclePotential(CostTerm):
                     f"rho_min: must be < rho_0 = {obstacle.rho_0:g} of obstacles.{i} "
                     f"('{obstacle.name}'), got {self.rho_min:g}"
                 )
+
+    def symbolic_structure(self) -> tuple:
+        """Its links' end points and row layout; the callback reads the obstacles' numbers."""
+        return clearance_structure(self)
 
     def bind(self, human: Human, initial: np.ndarray | None = None) -> ObstaclePotential:
         """Resolve the links and which of them each obstacle protects.
@@ -308,12 +309,12 @@ class ClearanceConstraint:
     One row per (obstacle, protected link, primitive), in that order:
     g = (margin - d) / tolerance <= 0 (dimensionless; 1 means ``tolerance`` too close),
     dg/dq = -(d d/dq) / tolerance. The rows are evaluated all at once
-    (:class:`posture.obstacles.links.LinkPairs`, compiled for points, spheres, planes,
+    (:class:`posture.obstacles.pairs.LinkPairs`, compiled for points, spheres, planes,
     half-spaces and boxes).
 
     Attributes:
         obstacles: The obstacles (each with its margin, tolerance and links).
-        links: The capsules (default: :func:`posture.obstacles.links.human_links`).
+        links: The capsules (default: :func:`posture.obstacles.body_links.human_links`).
         time: Time [s] at which moving obstacles are placed.
     """
 
@@ -421,7 +422,7 @@ class ClearanceConstraint:
         Args:
             kin: Kinematics of the posture.
             ends: Append the implied rows of the links' end points (c more for the m1s,
-                c more for the m2s; :meth:`posture.obstacles.links.LinkPairs.evaluate`).
+                c more for the m2s; :meth:`posture.obstacles.pairs.LinkPairs.evaluate`).
             columns: Keep only these columns of q in the Jacobians (increasing order).
         """
         pairs = self._bound(kin).evaluate(kin, self.time, ends, columns)
@@ -437,7 +438,7 @@ class ClearanceConstraint:
     def curvature(self, state: ClearanceState, weights: np.ndarray) -> np.ndarray:
         """sum_i w_i d2 g_i / dq dq with each row's closest point and normal held, (n, n).
 
-        See :meth:`posture.obstacles.links.PairDistances.curvature`; g = (margin - d) /
+        See :meth:`posture.obstacles.pairs.PairDistances.curvature`; g = (margin - d) /
         tolerance turns the distances' curvature by -1 / tolerance. n: the columns of
         ``state``.
 
@@ -487,3 +488,13 @@ def obstacle_terms(
     potential = ObstaclePotential(obstacles=soft, links=links, weight=weight) if soft else None
     constraint = ClearanceConstraint(obstacles=hard, links=links) if hard else None
     return potential, constraint
+
+
+__all__ = [
+    "ClearanceConstraint",
+    "ClearanceState",
+    "ObstaclePotential",
+    "firas",
+    "firas_curvature",
+    "obstacle_terms",
+]

@@ -1,11 +1,11 @@
 """Solver workspaces off :class:`~posture.humans.Human`: per thread, or shared and immutable.
 
 Solves of one loaded human may run in several threads at once. What a solve writes lives
-per thread (the kernels' work buffers, Pinocchio ``Data``); what solves share is built once
-and never changed afterwards (the fused task structures, their kinematic chains), kept in a
-lock-protected cache. The NumPy evaluations of goals and costs still go through
-``human.data`` (:class:`~posture.humans.Kinematics`), so the solvers hold
-:func:`evaluation_lock` around them.
+per thread (the kernels' work buffers; Pinocchio ``Data`` is per thread in
+:mod:`posture.workspace`); what solves share is built once and never changed afterwards (the
+fused task structures, their kinematic chains), kept in a lock-protected cache. The NumPy
+solves hold :func:`evaluation_lock` of their human (their goal, cost and obstacle objects
+are not known to be thread-safe).
 """
 
 from __future__ import annotations
@@ -15,20 +15,7 @@ import weakref
 from collections.abc import Callable, Hashable
 from typing import Any
 
-import pinocchio as pin
-
 _local = threading.local()
-
-
-def thread_data(model: pin.Model) -> pin.Data:
-    """This thread's Pinocchio ``Data`` of a model (created once per thread and model)."""
-    store = getattr(_local, "data", None)
-    if store is None:
-        store = _local.data = {}
-    entry = store.get(id(model))
-    if entry is None or entry[0] is not model:
-        entry = store[id(model)] = (model, model.createData())
-    return entry[1]
 
 
 def thread_buffers(key: Hashable, make: Callable[[], Any]) -> Any:
@@ -87,4 +74,4 @@ def evaluation_lock(human: object) -> threading.RLock:
         return lock
 
 
-__all__ = ["STRUCTURES", "SharedCache", "evaluation_lock", "thread_buffers", "thread_data"]
+__all__ = ["STRUCTURES", "SharedCache", "evaluation_lock", "thread_buffers"]

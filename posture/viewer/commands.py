@@ -48,7 +48,8 @@ def build_viewer(
     from posture.task import Task
     from posture.viewer.app import ViewerApp
     from posture.viewer.motion_view import MotionView, load_trajectory, motion_task
-    from posture.viewer.study_view import StudyView, load_study_data, study_task
+    from posture.viewer.study_data import load_study_data, study_task
+    from posture.viewer.study_view import StudyView
 
     # Every file is read before the port is taken: a typo costs nothing.
     data = load_study_data(study) if study is not None else None
@@ -97,13 +98,15 @@ def view_command(
         what += f", study {study}"
     if motion is not None:
         what += f", motion {motion}"
-    sys.stdout.write(f"posture viewer: {app.url}  ({what}; Ctrl-C to stop)\n")
-    if not app.local_only:
-        sys.stderr.write(
-            f"warning: listening on {host}: anyone who can reach this machine can use the viewer\n"
-        )
-    sys.stdout.flush()
     try:
+        # Inside the try: a Ctrl-C right after the address is printed still stops cleanly.
+        sys.stdout.write(f"posture viewer: {app.url}  ({what}; Ctrl-C to stop)\n")
+        if not app.local_only:
+            sys.stderr.write(
+                f"warning: listening on {host}: anyone who can reach this machine can use the "
+                "viewer\n"
+            )
+        sys.stdout.flush()
         app.wait()
     except KeyboardInterrupt:
         pass

@@ -8,7 +8,7 @@ import numpy as np
 
 from posture import PositionGoal, Task, load_human, solve
 from posture.costs import DiscomfortCost
-from posture.solvers.state import SharedCache, thread_buffers, thread_data
+from posture.solvers.state import SharedCache, thread_buffers
 
 
 def test_four_threads_times_ten_targets_give_the_serial_results() -> None:
@@ -52,20 +52,16 @@ def test_four_threads_times_ten_targets_give_the_serial_results() -> None:
         assert (status, iterations) == serial[k][1:]
 
 
-def test_thread_workspaces_are_per_thread() -> None:
-    model = load_human("full_body").model
-    here = (thread_data(model), thread_buffers(("test", 1), lambda: np.zeros(3)))
-    assert thread_data(model) is here[0]
-    assert thread_buffers(("test", 1), lambda: np.ones(3)) is here[1]
+def test_thread_buffers_are_per_thread() -> None:
+    here = thread_buffers(("test", 1), lambda: np.zeros(3))
+    assert thread_buffers(("test", 1), lambda: np.ones(3)) is here
     there: list = []
     worker = threading.Thread(
-        target=lambda: there.append(
-            (thread_data(model), thread_buffers(("test", 1), lambda: np.zeros(3)))
-        )
+        target=lambda: there.append(thread_buffers(("test", 1), lambda: np.zeros(3)))
     )
     worker.start()
     worker.join()
-    assert there[0][0] is not here[0] and there[0][1] is not here[1]
+    assert there[0] is not here
 
 
 def test_shared_cache_keeps_the_newest_entries() -> None:

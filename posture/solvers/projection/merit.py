@@ -22,7 +22,7 @@ import numpy as np
 
 from posture.costs import DiscomfortCost, EffortCost
 from posture.goals import Goal, LineGoal, PlaneGoal, PositionGoal, RegionGoal
-from posture.obstacles.links import add_point_curvature
+from posture.obstacles.kernels import add_point_curvature
 from posture.solvers.projection import kernels
 from posture.solvers.projection.newton import lifted_inverse, newton_step
 from posture.solvers.projection.qp import solve_qp

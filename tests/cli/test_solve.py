@@ -1,0 +1,85 @@
+"""``posture solve`` and ``posture evaluate``: outputs and JSON keys."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from posture.cli import main
+
+JSON_KEYS = {
+    "joint_names",
+    "q",
+    "reached",
+    "goal_errors",
+    "cost",
+    "terms",
+    "iterations",
+    "time_s",
+    "status",
+    "method",
+}
+
+
+def test_solve_prints_a_summary(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["solve", "reach_right_hand"]) == 0
+    out = capsys.readouterr().out
+    for text in ("mm", "discomfort", "right_shoulder_Z", "reached: yes", "angle [deg]"):
+        assert text in out
+
+
+def test_solve_json(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
+    assert main(["solve", "reach_right_hand", "--json", "-"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert JSON_KEYS <= set(payload)
+    assert payload["reached"] is True and len(payload["q"]) == 36
+    assert payload["goal_errors"][0] <= 1e-4 + 1e-9
+    path = tmp_path / "out.json"
+    assert main(["solve", "reach_right_hand", "--json", str(path)]) == 0
+    assert json.loads(path.read_text())["method"] == "projection"
+
+
+def test_evaluate_a_measured_posture(capsys: pytest.CaptureFixture[str]) -> None:
+    from posture import load_human
+
+    q = load_human("full_body").neutral.copy()
+    q[26] = 0.5  # right_shoulder_Z
+    text = ",".join(f"{v:g}" for v in q)
+    assert main(["evaluate", "reach_right_hand", "--q", text, "--json", "-"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["terms"]["discomfort"] == pytest.approx(0.25)
+    assert payload["reached"] is False and payload["limits_held"] is True
+    # Ergonomic scores of the measured posture (issue 8): grand score / code and the angles.
+    assert payload["rula"]["grand_score"] >= 1 and "angles" in payload["rula"]
+    assert payload["reba"]["score"] >= 1 and "risk" in payload["reba"]
+    assert len(payload["owas"]["code"]) == 4 and payload["owas"]["action_category"] >= 1
+
+
+def test_obstacle_task_reports_clearance(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["solve", "reach_past_shelf_edge", "--json", "-"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["reached"] and payload["clear"]
+    assert payload["clearances"]["side_board"] >= 0.02 - 1e-6
+
+
+def test_solve_with_ipopt_and_a_strategy(capsys: pytest.CaptureFixture[str]) -> None:
+    assert (
+        main(
+            [
+                "solve",
+                "mi2004_point01",
+                "--method",
+                "ipopt",
+                "--strategy",
+                "weighted",
+                "--json",
+                "-",
+            ]
+        )
+        == 0
+    )
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["method"] == "ipopt" and payload["reached"]
+    assert main(["solve", "mi2004_point01", "--method", "ipopt", "--strategy", "sections"]) == 2
+    assert "constrained" in capsys.readouterr().err
