@@ -39,6 +39,8 @@ def test_example_runs_and_both_methods_agree(index: int, tmp_path: Path) -> None
     assert all(m.group(2) == "True" for m in found.values()), lines
     costs = [float(m.group(3)) for m in found.values()]
     assert abs(costs[0] - costs[1]) <= 1e-3 * max(1.0, abs(costs[0])), lines
+    if index == 0:  # the cost gives a compiled form: projection runs on the fused kernels
+        assert "path=compiled" in found["projection"].group(0), lines
 
 
 def test_task_file_docs_list_every_builtin_kind() -> None:

@@ -9,7 +9,6 @@ weights and named operational frames, all in the world frame of ``docs/conventio
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Mapping
 from functools import cached_property
 from typing import Any
@@ -78,9 +77,6 @@ class Human:
         self.name = name
         self.model = model
         self._data = ThreadData(model)
-        # Held by every solve of this human (posture.solvers.locking.serialised): its
-        # solves share data, solver_data and solver_cache, so threads take turns.
-        self.solver_lock = threading.RLock()
         # The convenience queries below use their own data, so that they never invalidate
         # a live Kinematics.
         self._queries = ThreadData(model)
@@ -131,20 +127,6 @@ class Human:
     def nq(self) -> int:
         """Number of joint coordinates."""
         return self.model.nq
-
-    @cached_property
-    def solver_data(self) -> pin.Data:
-        """A Pinocchio data reserved for solvers' fused evaluators (one solve at a time).
-
-        Creating a ``pin.Data`` costs about a millisecond for the full body, as much as a
-        warm-started solve; solvers reuse this one instead.
-        """
-        return self.model.createData()
-
-    @cached_property
-    def solver_cache(self) -> dict:
-        """Precomputations solvers keep per model (keys are the solvers' own tuples)."""
-        return {}
 
     @cached_property
     def frame_names(self) -> tuple[str, ...]:

@@ -38,7 +38,6 @@ from posture.solvers.ipopt.monitor import hard_reached
 from posture.solvers.ipopt.nlp import TaskNLP, task_nlp
 from posture.solvers.ipopt.options import IpoptOptions, nlpsol_options
 from posture.solvers.ipopt.strategies import ipopt_result
-from posture.solvers.locking import serialised
 from posture.task import Task
 
 __all__ = [
@@ -236,7 +235,6 @@ class PayoffTable:
         return (np.asarray(values, dtype=float) - self.utopia) / self.scale
 
 
-@serialised
 def payoff_table(
     task: Task,
     objectives: Sequence[str] | None = None,
@@ -296,7 +294,6 @@ def _weights(names: tuple[str, ...], weights: Mapping[str, float] | Sequence[flo
     return w
 
 
-@serialised
 def weighted_sum(
     task: Task,
     weights: Mapping[str, float] | Sequence[float],
@@ -358,7 +355,6 @@ def _normalisation(
     )
 
 
-@serialised
 def lexicographic(
     task: Task,
     order: Sequence[str],
@@ -532,7 +528,6 @@ def _simplex(k: int, points: int) -> np.ndarray:
     return np.array(sorted(grid, key=lambda w: tuple(-w)))
 
 
-@serialised
 def pareto_front(
     task: Task,
     objectives: Sequence[str],

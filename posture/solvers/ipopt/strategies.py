@@ -38,7 +38,7 @@ from posture.solvers.ipopt.nested import nested_problem
 from posture.solvers.ipopt.nlp import TaskNLP, task_nlp
 from posture.solvers.ipopt.options import IpoptOptions
 from posture.solvers.ipopt.phases import Phases, Run
-from posture.solvers.ipopt.state import thread_task
+from posture.solvers.projection.merit import compile_task
 from posture.task import Evaluation, Task
 from posture.terms import symbolic
 
@@ -104,7 +104,7 @@ def solve_ipopt(
     # This thread's NLP, and the task on this thread's twin of its human: no state shared
     # with solves in other threads.
     nlp = task_nlp(task)
-    return _solve_with(nlp, thread_task(task), q0, options, t0)
+    return _solve_with(nlp, task, q0, options, t0)
 
 
 def _solve_with(
@@ -158,12 +158,10 @@ def _solve_with(
 def predicted_start(task: Task, q0: np.ndarray, x0: np.ndarray) -> np.ndarray | None:
     """The projection solver's compiled SQP predictor as IPOPT's start, when it applies.
 
-    For position goals with quadratic costs (:func:`posture.solvers.compiled.compile_task`)
+    For tasks on the fused path (:func:`posture.solvers.projection.merit.compile_task`)
     a few SQP steps reach the targets near the constrained minimum, a closer start than
     :meth:`TaskNLP.guess`. None for other tasks.
     """
-    from posture.solvers.compiled import compile_task
-
     merit = compile_task(task, np.asarray(q0, dtype=float))
     if merit is None:
         return None

@@ -5,7 +5,6 @@ from __future__ import annotations
 import threading
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from posture import Task
@@ -18,7 +17,6 @@ from posture.solvers.ipopt import (  # noqa: E402
     task_nlp,
 )
 from posture.solvers.ipopt.compilation import compiler_available  # noqa: E402
-from posture.solvers.ipopt.state import thread_task  # noqa: E402
 from tests.solvers.ipopt.common import (  # noqa: E402
     _reach,
 )
@@ -48,14 +46,9 @@ def test_each_thread_has_its_own_nlp_and_pinocchio_data(full_body: Human, target
     task = _reach(full_body, targets[0])
     assert task_nlp(task) is task_nlp(task)
     assert _in_thread(lambda: task_nlp(task)) is not task_nlp(task)
-    twin = thread_task(task)
-    assert twin.human is thread_task(task).human  # one twin per thread and human
-    assert twin.human is not full_body and twin.human.model is full_body.model
-    assert twin.goals is task.goals and twin.bound_costs is task.bound_costs
-    datas = [v for v in vars(twin.human).values() if isinstance(v, pin.Data)]
-    assert datas and all(d is not full_body.data for d in datas)
-    assert _in_thread(lambda: thread_task(task).human) is not twin.human
-    np.testing.assert_array_equal(twin.evaluate(task.initial).q, task.evaluate(task.initial).q)
+    assert full_body.data is full_body.data
+    assert _in_thread(lambda: full_body.data) is not full_body.data
+    np.testing.assert_array_equal(_in_thread(lambda: task.evaluate(task.initial).q), task.initial)
 
 
 def _outcome(task: Task, strategy: str) -> tuple[np.ndarray, str, int]:
@@ -99,19 +92,6 @@ def test_threads_on_one_human_give_exactly_the_serial_results(full_body: Human) 
     for (_, k), (q, status, iterations) in found.items():
         np.testing.assert_array_equal(q, serial[k][0])
         assert (status, iterations) == serial[k][1:]
-
-
-def test_a_solve_does_not_take_the_humans_lock(full_body: Human, targets) -> None:
-    lock = getattr(full_body, "solver_lock", None)
-    if lock is None:  # pragma: no cover - humans without a lock
-        pytest.skip("the human keeps no solver lock")
-    task = _reach(full_body, targets[2])
-    done: list = []
-    with lock:  # held here: a solve that waited for it would not finish below
-        worker = threading.Thread(target=lambda: done.append(solve_ipopt(task, task.initial)))
-        worker.start()
-        worker.join(timeout=120.0)
-        assert done and done[0].reached
 
 
 @pytest.mark.skipif(compiler_available() is None, reason="no C compiler (gcc, cc, clang) found")
