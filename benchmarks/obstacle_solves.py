@@ -1,7 +1,7 @@
 """Posture solves off the fused path: the obstacle catalogue tasks, cold and warm.
 
 For each task (default: the four obstacle tasks of the catalogue) and each inner metric of
-the method of multipliers (:data:`posture.solvers.zhao_badler.METRIC`: ``newton``, the
+the method of multipliers (the projection option ``metric``: ``newton``, the
 Newton-metric inner solves with linearised clearance rows, and ``bfgs``, the paper's
 variable-metric projection method restarted from a Gauss-Newton H_0, as before), it
 reports:
@@ -34,7 +34,6 @@ from collections.abc import Callable
 import numpy as np
 
 import posture
-import posture.solvers.zhao_badler as zb
 from posture.task import Task
 
 OBSTACLE_TASKS = ("reach_past_shelf_edge", "reach_into_box", "reach_under_table", "look_past_panel")
@@ -59,9 +58,9 @@ def _clearance_gap(task: Task, q: np.ndarray) -> float:
     return min(gaps, default=float("nan"))
 
 
-def cold(task: Task, repeats: int) -> str:
-    posture.solve(task)  # compile and load the kernels once
-    times, res = _timed(lambda: posture.solve(task), repeats)
+def cold(task: Task, repeats: int, metric: str = "newton") -> str:
+    posture.solve(task, metric=metric)  # compile and load the kernels once
+    times, res = _timed(lambda: posture.solve(task, metric=metric), repeats)
     ev = task.evaluate(res.q)
     return (
         f"median {1e3 * float(np.median(times)):7.1f} ms  best {1e3 * min(times):7.1f} ms  "
@@ -71,8 +70,8 @@ def cold(task: Task, repeats: int) -> str:
     )
 
 
-def warm(task: Task, drags: int, seed: int = 0) -> str:
-    q = posture.solve(task).q
+def warm(task: Task, drags: int, seed: int = 0, metric: str = "newton") -> str:
+    q = posture.solve(task, metric=metric).q
     target = task.goals[0].target.copy()
     rng = np.random.default_rng(seed)
     times, its, feasible = [], [], True
@@ -80,7 +79,7 @@ def warm(task: Task, drags: int, seed: int = 0) -> str:
         target = target + STEP * rng.normal(size=3) / np.sqrt(3.0)
         moved = task.with_goal_target(0, target)
         t0 = time.perf_counter()
-        res = posture.solve(moved, q0=q)
+        res = posture.solve(moved, q0=q, metric=metric)
         times.append(time.perf_counter() - t0)
         its.append(res.iterations)
         feasible &= moved.evaluate(res.q).feasible
@@ -125,11 +124,9 @@ def main() -> None:
         if task.clearance is not None:
             print(f"  distances      {distance_queries(task)}")
         for metric in metrics:
-            zb.METRIC = metric
-            print(f"  {metric:6s} cold   {cold(task, args.repeats)}")
+            print(f"  {metric:6s} cold   {cold(task, args.repeats, metric)}")
             if args.drags:
-                print(f"  {metric:6s} warm   {warm(task, args.drags)}")
-        zb.METRIC = "newton"
+                print(f"  {metric:6s} warm   {warm(task, args.drags, metric=metric)}")
         free = task.replace(obstacles=(), links=None)
         print(f"  no obstacles   {cold(free, args.repeats)}")
 

@@ -48,9 +48,13 @@ def lift(h: np.ndarray) -> np.ndarray:
         np.linalg.cholesky(h)
         return h
     except np.linalg.LinAlgError:
-        vals, vecs = np.linalg.eigh(0.5 * (h + h.T))
-        floor = 1e-6 * max(float(np.abs(vals).max(initial=0.0)), 1.0)
-        return (vecs * np.maximum(np.abs(vals), floor)) @ vecs.T
+        return _eigen_lift(h)
+
+
+def _eigen_lift(h: np.ndarray) -> np.ndarray:
+    vals, vecs = np.linalg.eigh(0.5 * (h + h.T))
+    floor = 1e-6 * max(float(np.abs(vals).max(initial=0.0)), 1.0)
+    return (vecs * np.maximum(np.abs(vals), floor)) @ vecs.T
 
 
 def lifted_inverse(h: np.ndarray) -> np.ndarray:
@@ -69,7 +73,13 @@ def newton_step(h: np.ndarray, g: np.ndarray, free: np.ndarray) -> np.ndarray:
     """Newton step on the free joints, -Z (Z^T H Z)^-1 Z^T g, eigenvalues lifted positive."""
     s = np.zeros_like(g)
     if free.any():
-        s[free] = -np.linalg.solve(lift(h[np.ix_(free, free)]), g[free])
+        hf = h[np.ix_(free, free)]
+        try:
+            s[free] = -np.linalg.solve(lift(hf), g[free])
+        except np.linalg.LinAlgError:
+            # Cholesky can pass on a numerically singular H (condition ~1e17) that LU then
+            # refuses: lift its eigenvalues as for an indefinite one.
+            s[free] = -np.linalg.solve(_eigen_lift(hf), g[free])
     return s
 
 

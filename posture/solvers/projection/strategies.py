@@ -306,14 +306,16 @@ def solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions = _D
     while queue:
         x_start = queue.pop(0)
         tried += 1
-        # The hardened start is a solution already: continue from it (as a warm start).
+        # The hardened start is a solution already: continue from it (as a warm start),
+        # feasibility first like the other extra starts: inside the soft margins the
+        # penalty path can stall on the potential's steep wall.
         continued = hardened is not None and tried == 2
         run = run_local(
             problem,
             x_start,
             max_iterations,
             gtol,
-            feasibility_first=tried > 1 and not continued,
+            feasibility_first=tried > 1,
             warm=(warm and tried == 1) or continued,
             metric=options.metric,
         )
