@@ -7,6 +7,16 @@ from a TOML file), and :func:`solve` it.
 __version__ = "0.1.0"
 
 from posture import costs, goals, terms
+from posture.costs import (
+    CostTerm,
+    DexterityCost,
+    DiscomfortCost,
+    EffortCost,
+    JointLimitBarrier,
+    Load,
+    PotentialEnergyCost,
+    TorqueCost,
+)
 from posture.exceptions import (
     FrameNotFound,
     HumanModelError,
@@ -20,6 +30,7 @@ from posture.exceptions import (
 )
 from posture.goals import (
     DirectionGoal,
+    Goal,
     LineGoal,
     OrientationGoal,
     PlaneGoal,
@@ -33,34 +44,43 @@ from posture.solvers import solve
 from posture.task import LinearConstraint, Task
 
 __all__ = [
+    "CostTerm",
+    "DexterityCost",
     "DirectionGoal",
+    "DiscomfortCost",
+    "EffortCost",
     "FrameNotFound",
+    "Goal",
     "Human",
     "HumanModelError",
     "InvalidInput",
+    "JointLimitBarrier",
     "JointNotFound",
     "Kinematics",
     "LineGoal",
     "LinearConstraint",
+    "Load",
     "OrientationGoal",
     "PlaneGoal",
     "PoseGoal",
     "PositionGoal",
     "PostureError",
+    "PotentialEnergyCost",
     "RegionGoal",
     "Result",
     "SolverError",
     "Task",
     "TaskFileError",
     "TermDefinitionError",
+    "TorqueCost",
     "UnknownHuman",
-    "__version__",
     "costs",
     "goals",
     "load_human",
     "obstacles",
     "solve",
     "terms",
+    "__version__",
 ]
 
 
