@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -49,6 +50,11 @@ class PositionGoal(Goal):
 
     def compiled_form(self) -> FramePoint:
         """The frame point of the fused kernels (residual R - p)."""
+        return self._frame_point
+
+    @cached_property
+    def _frame_point(self) -> FramePoint:
+        # Built once per goal: a sweep's solves ask for it several times each.
         return FramePoint(self.frame, self.target)
 
     def symbolic_parameters(self) -> dict[str, np.ndarray]:

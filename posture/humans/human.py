@@ -18,22 +18,12 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from posture.exceptions import FrameNotFound, HumanModelError, InvalidInput, JointNotFound
+from posture.humans.joints import ONE_DOF_JOINTS
 from posture.humans.kinematics import Kinematics
 from posture.validation import finite_number as _finite
 from posture.workspace import ThreadData
 
 __all__ = ["Human"]
-
-_ONE_DOF_JOINTS = (
-    "JointModelRX",
-    "JointModelRY",
-    "JointModelRZ",
-    "JointModelRevoluteUnaligned",
-    "JointModelPX",
-    "JointModelPY",
-    "JointModelPZ",
-    "JointModelPrismaticUnaligned",
-)
 
 
 class Human:
@@ -68,7 +58,7 @@ class Human:
     ):
         for jid in range(1, model.njoints):
             shortname = model.joints[jid].shortname()
-            if shortname not in _ONE_DOF_JOINTS:
+            if shortname not in ONE_DOF_JOINTS:
                 raise HumanModelError(
                     f"joint '{model.names[jid]}' of model '{name}' is a {shortname}; "
                     "posture supports fixed-base models whose joints are revolute or "

@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from posture.exceptions import FrameNotFound, HumanModelError, SolverError, SolverNotAvailable
+from posture.humans.joints import AXES, ONE_DOF_JOINTS
 
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
@@ -46,19 +47,9 @@ __all__ = [
 ]
 
 #: Pinocchio joint models this module translates.
-SUPPORTED_JOINTS = (
-    "JointModelRX",
-    "JointModelRY",
-    "JointModelRZ",
-    "JointModelRevoluteUnaligned",
-    "JointModelPX",
-    "JointModelPY",
-    "JointModelPZ",
-    "JointModelPrismaticUnaligned",
-    "JointModelFreeFlyer",
-)
+SUPPORTED_JOINTS = (*ONE_DOF_JOINTS, "JointModelFreeFlyer")
 
-_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+_AXES = AXES
 
 # CasADi's code generators write into the working directory, which is one per process:
 # threads that generate code take turns (a build step, not a solve).

@@ -18,7 +18,8 @@ from typing import Annotated, Any, Literal
 
 import pydantic
 
-from posture.exceptions import PostureError, TaskFileError
+from posture.exceptions import TaskFileError
+from posture.task.files import guard
 
 __all__ = [
     "COLD_START_POLICIES",
@@ -247,16 +248,6 @@ def validate(model: type[pydantic.BaseModel], data: Any, prefix: str, source: st
         loc = [prefix] if prefix else []
         loc += _clean_loc(err["loc"])
         raise TaskFileError(_message(err), field=".".join(loc), source=source) from None
-
-
-def guard(fn: Any, where: str, source: str | None) -> Any:
-    """Call ``fn()``; a :class:`PostureError` from it becomes a TaskFileError at ``where``."""
-    try:
-        return fn()
-    except TaskFileError:
-        raise
-    except PostureError as exc:
-        raise TaskFileError(str(exc), field=where, source=source) from None
 
 
 def read_points_csv(path: Path, source: str | None = None) -> list[list[float]]:

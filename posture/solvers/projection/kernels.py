@@ -27,12 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from posture.humans.joints import AXES, PRISMATIC_JOINTS, REVOLUTE_JOINTS
 from posture.jit import jit as _jit
 
 STATUS = ("kkt", "max_iterations", "no_descent")
 
 _REVOLUTE, _PRISMATIC = 0, 1
-_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+_AXES = AXES
 
 
 @dataclass(frozen=True)
@@ -82,9 +83,9 @@ def native_chains(model: pin.Model, frame_ids: list[int]) -> Chains | None:
         name = model.joints[j].shortname()
         if model.nqs[j] != 1 or model.nvs[j] != 1:
             return None
-        if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
+        if name in REVOLUTE_JOINTS[:3]:
             kind[i], axis[i] = _REVOLUTE, _AXES[name[-1]]
-        elif name in ("JointModelPX", "JointModelPY", "JointModelPZ"):
+        elif name in PRISMATIC_JOINTS[:3]:
             kind[i], axis[i] = _PRISMATIC, _AXES[name[-1]]
         elif name == "JointModelRevoluteUnaligned":
             kind[i], axis[i] = _REVOLUTE, model.joints[j].extract().axis
