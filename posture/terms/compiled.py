@@ -25,6 +25,9 @@ class FramePoint:
     frame: str
     target: np.ndarray
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "target", np.asarray(self.target, dtype=float).reshape(3))
+
 
 @dataclass(frozen=True)
 class JointQuadratic:
@@ -42,3 +45,7 @@ class JointQuadratic:
     centre: np.ndarray
     below: np.ndarray
     above: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("centre", "below", "above"):
+            object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float))

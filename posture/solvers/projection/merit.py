@@ -585,9 +585,9 @@ class FeasibilityMerit:
 def _fused_goal(goal: Goal) -> tuple[str, np.ndarray] | None:
     """The goal's compiled form as (frame, target (3,) [m]), or None off the fused path."""
     form = goal.compiled_form()
-    if not isinstance(form, FramePoint):
-        return None
-    return form.frame, np.asarray(form.target, dtype=float)
+    if form.__class__ is FramePoint or isinstance(form, FramePoint):
+        return form.frame, form.target
+    return None
 
 
 def _fused_cost(term: object) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
