@@ -20,9 +20,9 @@ from posture.exceptions import InvalidInput
 from posture.result import Result
 from posture.solvers.options import SolverOptions, integer
 from posture.solvers.projection.strategies import seeded_starts
-from posture.solvers.reduced import ReducedProblem
 from posture.solvers.state import evaluation_lock
 from posture.task import Task
+from posture.task.reduced import ReducedProblem
 
 
 @dataclass(frozen=True)

@@ -25,9 +25,9 @@ from posture.obstacles.kernels import add_point_curvature
 from posture.solvers.projection import kernels
 from posture.solvers.projection.newton import lifted_inverse, newton_step
 from posture.solvers.projection.qp import solve_qp
-from posture.solvers.reduced import ReducedProblem
 from posture.solvers.state import STRUCTURES, thread_buffers
 from posture.task import Task
+from posture.task.reduced import ReducedProblem
 from posture.terms import FramePoint, JointQuadratic
 
 

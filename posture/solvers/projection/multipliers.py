@@ -33,7 +33,7 @@ from posture.solvers.projection.merit import (
 )
 from posture.solvers.projection.newton import NewtonResult, projected_newton
 from posture.solvers.projection.qp import solve_qp
-from posture.solvers.reduced import ReducedProblem
+from posture.task.reduced import ReducedProblem
 
 #: First inner Kuhn-Tucker tolerance of the Newton inner solves, divided by 10 at each outer
 #: iteration down to ``gtol`` (inexact early subproblems, as in Conn, Gould and Toint's

@@ -44,9 +44,9 @@ from posture.solvers.projection.multipliers import (
 )
 from posture.solvers.projection.newton import projected_newton
 from posture.solvers.projection.options import ProjectionOptions
-from posture.solvers.reduced import ReducedProblem
 from posture.solvers.state import evaluation_lock
 from posture.task import Task
+from posture.task.reduced import ReducedProblem
 
 #: Iterations between restarts of the projection method with a fresh H_0.
 RESTART_EVERY = 5

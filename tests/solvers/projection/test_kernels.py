@@ -12,7 +12,7 @@ from posture.humans import Human, example_robot_data_file
 from posture.solvers.projection import kernels as native
 from posture.solvers.projection.merit import compile_task
 from posture.solvers.projection.multipliers import solve_fused
-from posture.solvers.reduced import ReducedProblem
+from posture.task.reduced import ReducedProblem
 from tests.utils import one_dof_chain
 
 

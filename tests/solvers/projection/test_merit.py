@@ -19,7 +19,7 @@ from posture.solvers.projection.merit import (
 )
 from posture.solvers.projection.multipliers import solve_fused
 from posture.solvers.projection.strategies import _run_newton
-from posture.solvers.reduced import ReducedProblem
+from posture.task.reduced import ReducedProblem
 from tests.solvers.projection.test_kernels import _reach_suite
 
 

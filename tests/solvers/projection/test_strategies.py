@@ -15,8 +15,8 @@ from posture.solvers.projection import ProjectionOptions
 from posture.solvers.projection.merit import NewtonMerit, compile_task
 from posture.solvers.projection.newton import projected_newton
 from posture.solvers.projection.strategies import _hardened_start, newton_applies
-from posture.solvers.reduced import ReducedProblem
 from posture.task import catalogue_tasks
+from posture.task.reduced import ReducedProblem
 from tests.utils import finite_difference
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from posture.task import Task
+from posture.task.task import Task
 
 
 class ReducedProblem:
