@@ -30,8 +30,8 @@ def solve(
             :class:`~posture.solvers.projection.ProjectionOptions` (``strategy``,
             ``max_iterations``, ``starts``, ``seed``, ``gtol``, ``metric``), of
             :class:`~posture.solvers.scipy.ScipyOptions` for ``slsqp`` and ``lbfgsb``, and
-            for ``ipopt`` ``strategy`` (constrained, weighted, feasibility_first, nested)
-            and the options of :data:`posture.solvers.ipopt.DEFAULT_OPTIONS`.
+            and of :class:`~posture.solvers.ipopt.IpoptOptions` for ``ipopt``. Each method
+            checks its own (typed, frozen) options; a name another method takes is refused.
 
     Returns:
         The :class:`~posture.result.Result`; an unreachable goal gives ``reached=False``
@@ -52,16 +52,11 @@ def solve(
         if not human.within_limits(start, tol=1e-9):
             raise InvalidInput("q0: the start posture violates joint limits")
     if method == "ipopt":
-        from posture.solvers.ipopt import DEFAULT_OPTIONS, solve_ipopt
+        from posture.solvers.ipopt import DEFAULT_OPTIONS, IpoptOptions, solve_ipopt
 
         valid = {"max_iterations", "starts", "seed", "strategy", *DEFAULT_OPTIONS}
-        merged = _merged(task, method, valid, options)
-        unknown = set(merged) - valid
-        if unknown:
-            raise InvalidInput(
-                f"options: unknown {', '.join(sorted(unknown))}; valid: {', '.join(sorted(valid))}"
-            )
-        return solve_ipopt(task, start, **merged)
+        typed = IpoptOptions.from_mapping(_merged(task, method, valid, options))
+        return solve_ipopt(task, start, options=typed)
     if method == "projection":
         from posture.solvers.projection import ProjectionOptions, solve_projection
 
