@@ -2,14 +2,25 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
+from posture.exceptions import InvalidInput
+
 
 def rotation_with_z(axis: npt.ArrayLike) -> np.ndarray:
-    """A rotation whose z column is ``axis`` (normalised), (3, 3); the x column is arbitrary."""
+    """A rotation whose z column is ``axis`` (normalised), (3, 3); the x column is arbitrary.
+
+    Raises:
+        InvalidInput: If ``axis`` is zero or not finite.
+    """
     z = np.asarray(axis, dtype=float)
-    z = z / np.linalg.norm(z)
+    norm = float(np.linalg.norm(z))
+    if not math.isfinite(norm) or norm < 1e-12:
+        raise InvalidInput(f"axis: {z.tolist()} is not a direction")
+    z = z / norm
     helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     x = np.cross(helper, z)
     x /= np.linalg.norm(x)

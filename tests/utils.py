@@ -49,3 +49,42 @@ def one_dof_chain():  # noqa: ANN201 - a pin.Model; pinocchio stays out of the h
     tip = pin.SE3(pin.rpy.rpyToMatrix(0.3, -0.2, 0.1), np.array([0.1, 0.0, 0.05]))
     model.addFrame(pin.Frame("tip", parent, 0, tip, pin.OP_FRAME))
     return model
+
+
+def outcomes_in_threads(
+    count: int, outcome: Callable[[int], object], workers: int = 4, rounds: int = 1
+) -> dict[tuple[int, int, int], object]:
+    """``outcome(k)`` for k in range(count) from ``workers`` threads started together.
+
+    Each thread runs every k ``rounds`` times, in an order of its own (rotated by its
+    index, reversed on odd rounds), so that threads overlap on different jobs.
+
+    Returns:
+        ``{(worker, round, k): outcome(k)}``; an exception in any thread is raised here.
+    """
+    import threading
+
+    found: dict[tuple[int, int, int], object] = {}
+    errors: list[BaseException] = []
+    barrier = threading.Barrier(workers)
+
+    def work(worker: int) -> None:
+        try:
+            barrier.wait()
+            for r in range(rounds):
+                order = list(range(count))
+                order = order[worker % count :] + order[: worker % count]
+                for k in order if (worker + r) % 2 == 0 else order[::-1]:
+                    found[(worker, r, k)] = outcome(k)
+        except BaseException as exc:  # noqa: BLE001 - raised below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(w,)) for w in range(workers)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    if errors:
+        raise errors[0]
+    assert len(found) == workers * rounds * count
+    return found

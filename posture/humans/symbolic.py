@@ -49,7 +49,6 @@ __all__ = [
 #: Pinocchio joint models this module translates.
 SUPPORTED_JOINTS = (*ONE_DOF_JOINTS, "JointModelFreeFlyer")
 
-_AXES = AXES
 
 # CasADi's code generators write into the working directory, which is one per process:
 # threads that generate code take turns (a build step, not a solve).
@@ -155,7 +154,7 @@ class SymbolicKinematics:
                 if "Unaligned" in name:
                     axis = np.array(joint.extract().axis, dtype=float).reshape(3)
                 else:
-                    axis = np.array(_AXES[name[-1]])
+                    axis = np.array(AXES[name[-1]])
                 kind = "prismatic" if "JointModelP" in name else "revolute"
                 self._kinds.append((kind, (iq, axis)))
         ordered = sorted((p for p in v_parts if p is not None), key=lambda t: t[0])

@@ -9,21 +9,18 @@ times in seconds, rotations as (3, 3) matrices whose columns are the frame's axe
 from __future__ import annotations
 
 import abc
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
-import numpy.typing as npt
 import pinocchio as pin
 
 from posture.exceptions import InvalidInput
+from posture.geometry import rotation_with_z
 from posture.goals.goal import as_vector
 from posture.goals.orientation import as_rotation
 from posture.validation import finite_number as _number
-
-_X_AXIS = np.array([1.0, 0.0, 0.0])
 
 
 class Pose(abc.ABC):
@@ -289,23 +286,6 @@ def pose_from_spec(spec: Mapping[str, Any], field_name: str = "pose") -> Pose:
     return StaticPose(position=position, rotation=rotation)
 
 
-def rotation_with_z(axis: npt.ArrayLike) -> np.ndarray:
-    """A rotation whose z column is ``axis`` (normalised), (3, 3).
-
-    Raises:
-        InvalidInput: If ``axis`` is zero.
-    """
-    z = np.asarray(axis, dtype=float)
-    norm = float(np.linalg.norm(z))
-    if not math.isfinite(norm) or norm < 1e-12:
-        raise InvalidInput(f"axis: {z.tolist()} is not a direction")
-    z = z / norm
-    helper = _X_AXIS if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
-
-
 def _static(position: np.ndarray, rotation: np.ndarray, field_name: str) -> StaticPose:
     try:
         return StaticPose(position=position, rotation=rotation)
@@ -338,5 +318,4 @@ __all__ = [
     "StaticPose",
     "as_pose",
     "pose_from_spec",
-    "rotation_with_z",
 ]

@@ -6,6 +6,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from posture.geometry import rotation_with_z
 from posture.obstacles import (
     Box,
     Cone,
@@ -13,7 +14,6 @@ from posture.obstacles import (
     Primitive,
     Sphere,
 )
-from posture.obstacles.poses import rotation_with_z
 
 ROTATION = pin.rpy.rpyToMatrix(0.3, -0.2, 0.7)
 ORIGIN = np.array([0.1, -0.2, 0.3])

@@ -9,6 +9,7 @@ import numpy as np
 from posture import PositionGoal, Task, load_human, solve
 from posture.costs import DiscomfortCost
 from posture.solvers.state import SharedCache, thread_buffers
+from tests.utils import outcomes_in_threads
 
 
 def test_four_threads_times_ten_targets_give_the_serial_results() -> None:
@@ -27,27 +28,8 @@ def test_four_threads_times_ten_targets_give_the_serial_results() -> None:
         return result.q, result.status, result.iterations
 
     serial = [outcome(t) for t in tasks]
-    found: dict[tuple[int, int], tuple] = {}
-    errors: list[BaseException] = []
-    barrier = threading.Barrier(4)
-
-    def work(worker: int) -> None:
-        try:
-            barrier.wait()
-            order = range(len(tasks)) if worker % 2 == 0 else reversed(range(len(tasks)))
-            for k in order:
-                found[(worker, k)] = outcome(tasks[k])
-        except BaseException as exc:  # noqa: BLE001 - reported below
-            errors.append(exc)
-
-    threads = [threading.Thread(target=work, args=(w,)) for w in range(4)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
-    assert not errors, errors
-    assert len(found) == 4 * len(tasks)
-    for (_, k), (q, status, iterations) in found.items():
+    found = outcomes_in_threads(len(tasks), lambda k: outcome(tasks[k]))
+    for (_, _, k), (q, status, iterations) in found.items():
         np.testing.assert_array_equal(q, serial[k][0])
         assert (status, iterations) == serial[k][1:]
 

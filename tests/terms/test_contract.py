@@ -12,6 +12,8 @@ import pytest
 
 import posture
 from posture.humans import Human
+from posture.solvers.projection.merit import compile_task
+from posture.task import Task
 from posture.terms import FramePoint, JointQuadratic, cost_kinds, goal_kinds, is_builtin
 from posture.terms import symbolic as forms
 from tests.conftest import random_postures
@@ -119,8 +121,11 @@ def test_cost_casadi_form_is_the_numpy_one(kind: str, kin, full_body: Human) -> 
 def test_goal_compiled_form_is_the_numpy_one(kind: str, human: Human) -> None:
     goal = _goal(kind, human)
     form = goal.compiled_form()
-    if form is None:
-        pytest.skip(f"{kind} has no compiled form")
+    task = Task(human=human, goals=(goal,), costs=(posture.costs.DiscomfortCost(),))
+    if form is None:  # then the fused path must not take a task with it
+        assert compile_task(task, task.initial) is None
+        return
+    assert compile_task(task, task.initial) is not None
     assert isinstance(form, FramePoint) and form.frame == goal.frame
     for q in random_postures(human, 3, seed=35):
         kin = human.kinematics(q)
@@ -131,8 +136,12 @@ def test_goal_compiled_form_is_the_numpy_one(kind: str, human: Human) -> None:
 def test_cost_compiled_form_is_the_numpy_one(kind: str, human: Human) -> None:
     term = _cost(kind, human)
     form = term.compiled_form()
-    if form is None:
-        pytest.skip(f"{kind} has no compiled form")
+    goal = posture.PositionGoal(frame="right_grip", target=[0.45, -0.2, 0.3], hard=True)
+    task = Task(human=human, goals=(goal,), costs=(cost_kinds()[kind].example(human),))
+    if form is None:  # then the fused path must not take a task with it
+        assert compile_task(task, task.initial) is None
+        return
+    assert compile_task(task, task.initial) is not None
     assert isinstance(form, JointQuadratic)
     for q in random_postures(human, 3, seed=36):
         d = q - form.centre

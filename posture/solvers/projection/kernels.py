@@ -33,7 +33,6 @@ from posture.jit import jit as _jit
 STATUS = ("kkt", "max_iterations", "no_descent")
 
 _REVOLUTE, _PRISMATIC = 0, 1
-_AXES = AXES
 
 
 @dataclass(frozen=True)
@@ -84,9 +83,9 @@ def native_chains(model: pin.Model, frame_ids: list[int]) -> Chains | None:
         if model.nqs[j] != 1 or model.nvs[j] != 1:
             return None
         if name in REVOLUTE_JOINTS[:3]:
-            kind[i], axis[i] = _REVOLUTE, _AXES[name[-1]]
+            kind[i], axis[i] = _REVOLUTE, AXES[name[-1]]
         elif name in PRISMATIC_JOINTS[:3]:
-            kind[i], axis[i] = _PRISMATIC, _AXES[name[-1]]
+            kind[i], axis[i] = _PRISMATIC, AXES[name[-1]]
         elif name == "JointModelRevoluteUnaligned":
             kind[i], axis[i] = _REVOLUTE, model.joints[j].extract().axis
         elif name == "JointModelPrismaticUnaligned":

@@ -20,6 +20,7 @@ from posture.solvers.ipopt.compilation import compiler_available  # noqa: E402
 from tests.solvers.ipopt.common import (  # noqa: E402
     _reach,
 )
+from tests.utils import outcomes_in_threads  # noqa: E402
 
 
 def test_nlp_is_built_once_per_structure_and_warm_starts(full_body, targets) -> None:
@@ -70,26 +71,8 @@ def test_threads_on_one_human_give_exactly_the_serial_results(full_body: Human) 
         (shelf.with_goal_target(0, shelf.goals[0].target + [0.0, 0.01, 0.0]), "constrained")
     )
     serial = [_outcome(task, strategy) for task, strategy in jobs]
-    found: dict[tuple[int, int], tuple[np.ndarray, str, int]] = {}
-    errors: list[BaseException] = []
-
-    def work(worker: int) -> None:
-        try:
-            order = list(range(len(jobs)))
-            order = order[worker:] + order[:worker]
-            for k in order:
-                found[(worker, k)] = _outcome(*jobs[k])
-        except BaseException as exc:  # noqa: BLE001 - reported below
-            errors.append(exc)
-
-    threads = [threading.Thread(target=work, args=(w,)) for w in range(4)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
-    assert not errors, errors
-    assert len(found) == 4 * len(jobs)
-    for (_, k), (q, status, iterations) in found.items():
+    found = outcomes_in_threads(len(jobs), lambda k: _outcome(*jobs[k]))
+    for (_, _, k), (q, status, iterations) in found.items():
         np.testing.assert_array_equal(q, serial[k][0])
         assert (status, iterations) == serial[k][1:]
 
