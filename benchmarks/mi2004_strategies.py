@@ -33,8 +33,9 @@ relative to scipy SLSQP. For ``mi10`` a per-point table (the paper's Tables 2 an
 
 Run: ``.venv/bin/python benchmarks/mi2004_strategies.py --targets 100``
 (``--nested-targets`` limits the slow nested strategy, ``--suites`` picks suites,
-``--solvers`` picks solvers by label prefix, ``--write`` appends the tables to
-``benchmarks/RESULTS.md``).
+``--solvers`` picks solvers by label prefix). Each run is recorded under
+``benchmarks/runs/`` (unless ``--no-record``); ``benchmarks/tables.py`` writes the RESULTS.md
+tables from the records of a commit.
 """
 
 from __future__ import annotations
@@ -60,9 +61,7 @@ from posture.costs import DiscomfortCost
 from posture.solvers.ipopt import STRATEGIES, solve_ipopt
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from reach_suite import make_targets  # noqa: E402
-
-RESULTS = Path(__file__).with_name("RESULTS.md")
+from peers import RunRecord, make_targets, markdown  # noqa: E402
 
 
 @dataclass
@@ -266,9 +265,23 @@ def run_suite(
     return outcomes, builds
 
 
-def table(
-    title: str, outcomes: dict[str, list[Outcome | None]], builds: dict[str, float]
-) -> list[str]:
+TABLE_COLUMNS = [
+    ("solver", "solver", ""),
+    ("n", "n", ""),
+    ("median_ms", "median [ms]", ".2f"),
+    ("p95_ms", "p95 [ms]", ".2f"),
+    ("success", "success", "%"),
+    ("distance_median", "median distance [m]", ".1e"),
+    ("discomfort_median", "median discomfort", ".4f"),
+    ("within_best", "within 1e-4 of best", "%"),
+    ("ratio_slsqp", "median / scipy SLSQP", ".2f"),
+    ("first_call_s", "first call [s]", ".2f"),
+]
+
+
+def table_rows(
+    outcomes: dict[str, list[Outcome | None]], builds: dict[str, float]
+) -> list[dict[str, object]]:
     count = len(next(iter(outcomes.values())))
     best = np.full(count, np.inf)
     for outs in outcomes.values():
@@ -276,13 +289,7 @@ def table(
             if o is not None and o.reached and o.limits:
                 best[i] = min(best[i], o.discomfort)
     reference = np.median([o.time_s for o in outcomes["scipy SLSQP"] if o is not None])
-    lines = [
-        f"#### {title}",
-        "",
-        "| solver | n | median [ms] | p95 [ms] | success | median distance [m] "
-        "| median discomfort | within 1e-4 of best | median / scipy SLSQP | first call [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
+    rows = []
     for label, outs in outcomes.items():
         done = [(i, o) for i, o in enumerate(outs) if o is not None]
         times = np.array([o.time_s for _, o in done])
@@ -290,14 +297,42 @@ def table(
         close = np.mean(
             [o.discomfort <= best[i] * (1 + 1e-4) + 1e-12 for i, o in done if np.isfinite(best[i])]
         )
-        lines.append(
-            f"| {label} | {len(done)} | {1e3 * np.median(times):.2f} | "
-            f"{1e3 * np.percentile(times, 95):.2f} | {100 * ok.mean():.0f} % | "
-            f"{np.median([o.distance for _, o in done]):.1e} | "
-            f"{np.median([o.discomfort for _, o in done]):.4f} | {100 * close:.0f} % | "
-            f"{np.median(times) / reference:.2f} | {builds[label]:.2f} |"
+        rows.append(
+            {
+                "solver": label,
+                "n": len(done),
+                "median_ms": 1e3 * float(np.median(times)),
+                "p95_ms": 1e3 * float(np.percentile(times, 95)),
+                "success": float(ok.mean()),
+                "distance_median": float(np.median([o.distance for _, o in done])),
+                "discomfort_median": float(np.median([o.discomfort for _, o in done])),
+                "within_best": float(close),
+                "ratio_slsqp": float(np.median(times) / reference),
+                "first_call_s": builds[label],
+            }
         )
-    return lines
+    return rows
+
+
+def table(
+    title: str,
+    outcomes: dict[str, list[Outcome | None]],
+    builds: dict[str, float],
+    record: RunRecord | None = None,
+    name: str = "",
+) -> list[str]:
+    rows = table_rows(outcomes, builds)
+    if record is not None:
+        key = "posture projection" if "posture projection" in outcomes else rows[0]["solver"]
+        record.add_table(
+            name,
+            title,
+            rows,
+            (str(key), "median_ms"),
+            columns=TABLE_COLUMNS,
+            spread=("median_ms", "ratio_slsqp"),
+        )
+    return [f"#### {title}", "", *markdown(rows, TABLE_COLUMNS)]
 
 
 def per_point(outcomes: dict[str, list[Outcome | None]]) -> list[str]:
@@ -369,7 +404,18 @@ def obstacle_tasks(count: int, seed: int) -> list[tuple[str, Task]]:
     return out
 
 
-def obstacle_table(count: int, seed: int) -> list[str]:
+OBSTACLE_COLUMNS = [
+    ("solver", "solver", ""),
+    ("n", "n", ""),
+    ("feasible", "feasible (reached, every margin held)", "%"),
+    ("median_ms", "median [ms]", ".1f"),
+    ("p95_ms", "p95 [ms]", ".1f"),
+    ("free_median_ms", "median without obstacles [ms]", ".2f"),
+    ("with_without", "median with / without", ".0f"),
+]
+
+
+def obstacle_table(count: int, seed: int, record: RunRecord | None = None) -> list[str]:
     """IPOPT (constrained) and projection on hard-obstacle tasks, and without the obstacles."""
     rows = []
     for name, task in obstacle_tasks(count, seed):
@@ -391,27 +437,29 @@ def obstacle_table(count: int, seed: int) -> list[str]:
     def feasible(res: object) -> bool:
         return bool(res.reached and res.info.get("clear", False))  # type: ignore[attr-defined]
 
-    lines = [
-        f"#### Hard obstacles: {len(CATALOGUE_OBSTACLE_TASKS)} catalogue tasks and {count} "
-        "reaches with an obstacle on the obstacle-free forearm",
-        "",
-        "| solver | n | feasible (reached, every margin held) | median [ms] | p95 [ms] "
-        "| median without obstacles [ms] | median with / without |",
-        "|---|---|---|---|---|---|---|",
-    ]
+    table_rows = []
     for label in ("ipopt", "projection"):
         times = np.array([r[label][0] for r in rows])
         free_times = np.array([r[f"{label} free"] for r in rows])
-        ok = np.mean([feasible(r[label][1]) for r in rows])
-        lines.append(
-            f"| {label} | {len(rows)} | {100 * ok:.0f} % | {1e3 * np.median(times):.1f} | "
-            f"{1e3 * np.percentile(times, 95):.1f} | {1e3 * np.median(free_times):.2f} | "
-            f"{np.median(times / free_times):.0f}x |"
+        table_rows.append(
+            {
+                "solver": label,
+                "n": len(rows),
+                "feasible": float(np.mean([feasible(r[label][1]) for r in rows])),
+                "median_ms": 1e3 * float(np.median(times)),
+                "p95_ms": 1e3 * float(np.percentile(times, 95)),
+                "free_median_ms": 1e3 * float(np.median(free_times)),
+                "with_without": float(np.median(times / free_times)),
+            }
         )
+    title = (
+        f"Hard obstacles: {len(CATALOGUE_OBSTACLE_TASKS)} catalogue tasks and {count} "
+        "reaches with an obstacle on the obstacle-free forearm"
+    )
+    lines = [f"#### {title}", "", *markdown(table_rows, OBSTACLE_COLUMNS)]
     both = [r for r in rows if feasible(r["ipopt"][1]) and feasible(r["projection"][1])]
     rel = np.array([r["ipopt"][1].objective / r["projection"][1].objective - 1 for r in both])
-    lines += [
-        "",
+    note = (
         f"Objective of IPOPT relative to projection where both are feasible ({len(both)} "
         f"tasks): the same within 1e-3 on {100 * np.mean(np.abs(rel) <= 1e-3):.0f} %, "
         f"IPOPT lower on {100 * np.mean(rel < -1e-3):.0f} %, higher on "
@@ -420,9 +468,19 @@ def obstacle_table(count: int, seed: int) -> list[str]:
             f"{r['name']} {r['ipopt'][1].objective / r['projection'][1].objective - 1:+.1e}"
             for r in rows[: len(CATALOGUE_OBSTACLE_TASKS)]
         )
-        + ".",
-    ]
-    return lines
+        + "."
+    )
+    if record is not None:
+        record.add_table(
+            "obstacles",
+            title,
+            table_rows,
+            ("projection", "median_ms"),
+            columns=OBSTACLE_COLUMNS,
+            spread=("median_ms",),
+            notes=[note],
+        )
+    return [*lines, "", note]
 
 
 def main() -> None:
@@ -442,8 +500,9 @@ def main() -> None:
         default="",
         help="only these solvers (comma-separated label prefixes, e.g. 'ipopt constrained,scipy')",
     )
-    parser.add_argument("--write", action="store_true", help="append to benchmarks/RESULTS.md")
+    parser.add_argument("--no-record", action="store_true", help="do not write a run record")
     args = parser.parse_args()
+    record = RunRecord("mi2004_strategies", {**vars(args)})
 
     runners = solvers(compiled=not args.no_compile)
     if args.solvers:
@@ -471,7 +530,7 @@ def main() -> None:
         title = "Mi et al. 2004 ten targets, iowa15"
         if rounds > 1:
             title += f", each solved {rounds} times"
-        lines += table(title, outcomes, builds) + [""]
+        lines += table(title, outcomes, builds, record, "mi10") + [""]
         lines += per_point({k: v[:10] for k, v in outcomes.items()}) + [""]
         lines += [
             "First IPOPT solve on a freshly loaded model: "
@@ -483,7 +542,11 @@ def main() -> None:
         tasks = reach_tasks(args.targets, args.seed)
         outcomes, builds = run_suite("reach", tasks, runners, args.nested_targets)
         lines += table(
-            f"Reach suite, {args.targets} targets, right grip of full_body", outcomes, builds
+            f"Reach suite, {args.targets} targets, right grip of full_body",
+            outcomes,
+            builds,
+            record,
+            "reach",
         ) + [""]
     if "path" in suites:
         tasks = path_tasks(args.path_targets, args.seed)
@@ -493,14 +556,14 @@ def main() -> None:
             "from the solver's previous posture",
             outcomes,
             builds,
+            record,
+            "path",
         ) + [""]
     if "obstacles" in suites:
-        lines += obstacle_table(args.obstacle_targets, args.seed) + [""]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.write:
-        with open(RESULTS, "a") as stream:
-            stream.write("\n" + text)
+        lines += obstacle_table(args.obstacle_targets, args.seed, record) + [""]
+    print("\n".join(lines))
+    if not args.no_record:
+        print(f"recorded: {record.save()}")
 
 
 if __name__ == "__main__":
