@@ -528,7 +528,7 @@ def _versions() -> dict[str, str]:
 def machine() -> dict[str, Any]:
     """The machine of a run: ``uname -a``, cores, load averages when the run started."""
     return {
-        "uname": " ".join(platform.uname()),
+        "uname": " ".join(p for p in platform.uname() if p),
         "nproc": len(os.sched_getaffinity(0)),
         "cpu_count": os.cpu_count(),
         "load_average": list(os.getloadavg()),

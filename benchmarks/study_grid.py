@@ -310,7 +310,13 @@ def main() -> None:
     )
     key = (rows[0]["solver"], "wall_s")
     record.add_table(
-        "study", title, rows, key, columns=COLUMNS, spread=("targets_per_s",), notes=notes
+        "study",
+        title,
+        rows,
+        key,
+        columns=COLUMNS,
+        spread=("targets_per_s", "ratio_pink"),
+        notes=notes,
     )
     print("\n".join([f"### {title}", "", *markdown(rows, COLUMNS), "", *notes]))
     if not args.no_record:

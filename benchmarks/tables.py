@@ -109,8 +109,9 @@ def render(benchmark: str, signature: str, entries: list[tuple]) -> list[str]:
         f"#### {table['title']}",
         "",
         f"`{benchmark}.py` {_arguments(json.loads(signature))}: the median of {len(valid)} "
-        f"run(s) by {table['key']['solver']} {table['key']['field']} (the lower middle one for "
-        "an even count), with the min-max of the runs' figures.",
+        f"run(s) by {table['key']['solver']} {table['key']['field']}"
+        + (" (the lower middle one of an even count)" if len(valid) % 2 == 0 else "")
+        + ", with the min-max of the runs' figures.",
         "",
         "| "
         + " | ".join([c[1] for c in columns] + [f"{heads[f][0]} over runs" for f in extra])
