@@ -123,8 +123,10 @@ def _verdict(task: Task, q: np.ndarray, target: np.ndarray) -> bool:
     return distance <= task.goals[0].tolerance + 1e-9 and held
 
 
-def pink_chunk(points: list[tuple[float, float, float]]) -> list[tuple[bool, float, bool]]:
-    """Solve a chunk with pink in sweep order: (reached, solve seconds, retried) per target."""
+def pink_chunk(
+    points: list[tuple[float, float, float]],
+) -> list[tuple[bool, float, bool, np.ndarray]]:
+    """Solve a chunk with pink in sweep order: (reached, seconds, retried, q) per target."""
     peer = _pink()
     start = peer.task.initial
     out = []
@@ -139,7 +141,7 @@ def pink_chunk(points: list[tuple[float, float, float]]) -> list[tuple[bool, flo
         elapsed = time.perf_counter() - t0
         reached = extra["pink_reached"] and peer.task.human.within_limits(q, tol=1e-9)
         q_warm = q if reached else None
-        out.append((reached, elapsed, retried))
+        out.append((reached, elapsed, retried, q))
     return out
 
 
@@ -150,11 +152,16 @@ def run_pink(study: Study, workers: int) -> dict:
         results = list(pool.map(pink_chunk, [list(c.points) for c in chunks]))
     wall = time.perf_counter() - t0
     flat = [r for res in results for r in res]
+    task = _task()  # after the timer: posture's objective of pink's reached postures
     return {
         "wall_s": wall,
-        "reached": [ok for ok, _, _ in flat],
-        "solve_s": float(sum(t for _, t, _ in flat)),
-        "retried": int(sum(r for _, _, r in flat)),
+        "reached": [ok for ok, _, _, _ in flat],
+        "solve_s": float(sum(t for _, t, _, _ in flat)),
+        "solve_ms_median": 1e3 * float(np.median([t for _, t, _, _ in flat])),
+        "retried": int(sum(r for _, _, r, _ in flat)),
+        "objective_median": float(
+            np.median([task.evaluate(q).objective for ok, _, _, q in flat if ok] or [np.nan])
+        ),
     }
 
 
@@ -209,10 +216,14 @@ def run_posture(study: Study, store: Path, workers: int) -> dict:
         "wall_s": wall,
         "reached": int(run.reached),
         "solve_s": float(sum(r["time_s"] for r in rows)),
+        "solve_ms_median": 1e3 * float(np.median([r["time_s"] for r in rows])),
         "warm": int(sum(r["start"] == "warm" for r in rows)),
         "cold": int(sum(r["start"] == "cold" for r in rows)),
         "retried": int(sum((r["tries"] or 0) > 1 for r in rows)),
         "unreached_solve_s": float(sum(r["time_s"] for r in rows if not r["reached"])),
+        "objective_median": float(
+            np.median([r["objective"] for r in rows if r["reached"]] or [np.nan])
+        ),
     }
 
 
@@ -220,8 +231,10 @@ COLUMNS = [
     ("solver", "solver", ""),
     ("wall_s", "wall [s]", ".2f"),
     ("targets_per_s", "targets/s (wall)", ".1f"),
+    ("solve_ms_median", "median solve [ms]", ".3f"),
     ("solve_ms_mean", "mean solve [ms] (summed over workers / targets)", ".3f"),
     ("reached", "reached", "%"),
+    ("objective_median", "median objective (reached)", ".4f"),
     ("ratio_pink", "throughput / pink", ".2f"),
     ("agreement", "agreement with the independent solver", "%"),
 ]
@@ -263,8 +276,10 @@ def main() -> None:
                 "solver": f"posture {method} (`posture study`, SQLite store)",
                 "wall_s": res["wall_s"],
                 "targets_per_s": n / res["wall_s"],
+                "solve_ms_median": res["solve_ms_median"],
                 "solve_ms_mean": 1e3 * res["solve_s"] / n,
                 "reached": res["reached"] / n,
+                "objective_median": res["objective_median"],
             }
             if check is not None:
                 agree = agreement(store, check)
@@ -296,8 +311,10 @@ def main() -> None:
                 "solver": "pink + daqp (reduced model, same chunks and warm starts, no store)",
                 "wall_s": pk["wall_s"],
                 "targets_per_s": n / pk["wall_s"],
+                "solve_ms_median": pk["solve_ms_median"],
                 "solve_ms_mean": 1e3 * pk["solve_s"] / n,
                 "reached": float(np.mean(pk["reached"])),
+                "objective_median": pk["objective_median"],
             }
         )
         notes.append(f"pink: {pk['retried']} warm attempts missed and were retried cold.")
