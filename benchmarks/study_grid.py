@@ -114,8 +114,10 @@ def _verdict(task: Task, q: np.ndarray, target: np.ndarray) -> bool:
     """Reached and within limits, judged on Pinocchio alone (not posture's Goal.reached)."""
     human = task.human
     model = human.model
-    data = _WORKER.setdefault("data", model.createData())
-    fid = _WORKER.setdefault("fid", model.getFrameId(task.goals[0].frame))
+    if "data" not in _WORKER:
+        _WORKER["data"] = model.createData()
+        _WORKER["fid"] = model.getFrameId(task.goals[0].frame)
+    data, fid = _WORKER["data"], _WORKER["fid"]
     pin.framesForwardKinematics(model, data, q)
     distance = float(np.linalg.norm(data.oMf[fid].translation - target))
     held = bool(np.all(q >= model.lowerPositionLimit - 1e-9))
