@@ -141,6 +141,9 @@ class Task:
             if constraint is not None:
                 clearance = constraint.bind(human)
         object.__setattr__(self, "_bound", tuple(bound))
+        # The bound costs without the obstacles' potential, one tuple shared by every copy
+        # (``without_obstacles``; the fused structures are cached by its identity).
+        object.__setattr__(self, "_relaxed", tuple(bound[: len(self.costs)]))
         object.__setattr__(self, "_clearance", clearance)
         object.__setattr__(self, "_active", self._compute_active())
         object.__setattr__(self, "_linear", self._compute_linear())
@@ -224,6 +227,42 @@ class Task:
         twin = copy.copy(self)
         object.__setattr__(twin, "goals", tuple(goals))
         return twin
+
+    def without_obstacles(self) -> Task:
+        """A copy without the obstacles: no FIRAS potential, no clearance constraint.
+
+        The solvers screen obstacle tasks with it: a local minimum of the task without its
+        obstacles at which every protected link is clear (hard obstacles: distance >=
+        margin; soft ones: farther than margin + rho_0, where the potential and its gradient
+        vanish) is a local minimum of the task itself. The copy shares the bound costs.
+        """
+        if not self.obstacles:
+            return self
+        twin = copy.copy(self)
+        object.__setattr__(twin, "obstacles", ())
+        object.__setattr__(twin, "_bound", self._relaxed)  # type: ignore[attr-defined]
+        object.__setattr__(twin, "_clearance", None)
+        return twin
+
+    def obstacles_clear(self, q: np.ndarray) -> bool:
+        """Whether no obstacle acts at q: every clearance row holds, every potential is zero.
+
+        Args:
+            q: Posture, (nq,).
+        """
+        if not self.obstacles:
+            return True
+        kin = self.kinematics(q)
+        clearance = self.clearance
+        if clearance is not None:
+            rows = clearance.constraints(kin)[0]
+            if np.any(rows > 1e-9 / clearance.tolerances):
+                return False
+        for term in self._bound[len(self._relaxed) :]:  # type: ignore[attr-defined]
+            value, gradient = term.value_and_gradient(kin)
+            if value != 0.0 or np.any(gradient != 0.0):
+                return False
+        return True
 
     # Evaluation --------------------------------------------------------------------------
 

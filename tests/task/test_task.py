@@ -251,3 +251,32 @@ def test_with_goal_target_changes_only_that_target(full_body) -> None:
     assert moved.evaluate(q).objective == pytest.approx(fresh.evaluate(q).objective, rel=1e-12)
     with pytest.raises(InvalidInput, match="target"):
         task.with_goal_target(0, [0.1, float("nan"), 0.0])
+
+
+def test_without_obstacles_shares_costs_and_drops_potential_and_clearance() -> None:
+    base = {
+        "human": "full_body",
+        "goals": [{"kind": "position", "frame": "right_grip", "target": [0.4, -0.2, 0.1]}],
+        "costs": [{"kind": "discomfort"}],
+        "obstacles": [
+            {"name": "wall", "primitive": "box", "size": [0.1, 1.0, 1.0],
+             "pose": {"position": [2.0, 0.0, 0.0]}, "hard": True},
+            {"name": "ball", "primitive": "sphere", "size": 0.05,
+             "pose": {"position": [2.0, 1.0, 0.0]}, "hard": False},
+        ],
+    }  # fmt: skip
+    task = Task.from_dict(base)
+    assert task.clearance is not None and len(task.bound_costs) == 2
+    free = task.without_obstacles()
+    assert free.obstacles == () and free.clearance is None
+    assert len(free.bound_costs) == 1 and free.bound_costs[0] is task.bound_costs[0]
+    # Copies for other targets share the same relaxed cost tuple (cached structures).
+    twin = task.with_goal_target(0, [0.5, -0.2, 0.1])
+    assert twin.without_obstacles().bound_costs is free.bound_costs
+    assert task.obstacles_clear(task.initial)
+    near = Task.from_dict(
+        {**base, "obstacles": [{**base["obstacles"][1], "pose": {"position": [0.0, -0.2, -0.3]},
+                                "size": 0.2}]}
+    )  # fmt: skip
+    assert not near.obstacles_clear(near.initial)
+    assert Task.from_dict({**base, "obstacles": []}).without_obstacles().obstacles == ()

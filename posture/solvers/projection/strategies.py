@@ -64,7 +64,9 @@ class _Run:
     iterations: int
     evaluations: int
     outer: int
-    #: Which inner solver ran: ``compiled`` (the fused kernels), ``newton`` or ``bfgs``.
+    #: Which inner solver ran: ``compiled`` (the fused kernels), ``screened`` (the fused
+    #: kernels on the task without its obstacles, none of which acts at the result),
+    #: ``newton`` or ``bfgs``.
     path: str = "compiled"
 
 
@@ -103,11 +105,47 @@ def run_local(
         )
         status = res.status if feasible else "infeasible"
         return _Run(res.x, status, feasible, iterations, fused.evaluations, outer)
+    if problem.task.obstacles and not problem.task.constraints:
+        run = _screened(problem, x0, max_iterations, gtol, feasibility_first)
+        if run is not None:
+            return run
     with evaluation_lock(problem.task.human):
         if metric == "newton" and newton_applies(problem):
             run = _run_newton(problem, x0, max_iterations, gtol, warm, feasibility_first)
             return replace(run, path="newton")
         return replace(_run_bfgs(problem, x0, max_iterations, gtol), path="bfgs")
+
+
+def _screened(
+    problem: ReducedProblem,
+    x0: np.ndarray,
+    max_iterations: int,
+    gtol: float,
+    feasibility_first: bool,
+) -> _Run | None:
+    """The fused solve of the task without its obstacles, if no obstacle acts at its result.
+
+    The task's feasible set is the obstacle-free task's, cut by the clearances; a local
+    minimum of the latter at which every clearance holds (and every FIRAS potential is zero
+    with its gradient) is a local minimum of the task (``Task.without_obstacles``). A desk
+    below most targets of a grid then costs one clearance check per target. None when the
+    relaxed task is not fused, misses a hard goal, or an obstacle acts at its result.
+    """
+    task = problem.task
+    relaxed = task.without_obstacles()
+    fused = compile_task(relaxed, problem.full(x0))
+    if fused is None:
+        return None
+    res, feasible, outer, iterations = solve_fused(
+        fused, x0, max_iterations, gtol, feasibility_first=feasibility_first
+    )
+    if not feasible:
+        return None
+    with evaluation_lock(task.human):
+        clear = task.obstacles_clear(problem.full(res.x))
+    if not clear:
+        return None
+    return _Run(res.x, res.status, True, iterations, fused.evaluations, outer, path="screened")
 
 
 def _run_bfgs(problem: ReducedProblem, x0: np.ndarray, max_iterations: int, gtol: float) -> _Run:
@@ -286,7 +324,12 @@ def solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions = _D
         candidates += extra
     best: tuple[tuple[bool, float], Any, _Run] | None = None
     total_iterations = total_evaluations = 0
-    hardened = _hardened_start(task, q0, options) if not warm else None
+    # An obstacle task none of whose obstacles acts at the obstacle-free minimum is solved
+    # (the screen); else soft obstacles are first held hard for a start on their right side.
+    screened = None
+    if task.obstacles and not task.constraints:
+        screened = _screened(problem, x0, max_iterations, gtol, False)
+    hardened = _hardened_start(task, q0, options) if not warm and screened is None else None
     soft = {o.name: o.margin for o in task.obstacles if not o.hard}
     if hardened is not None:
         candidates.insert(1, problem.start(hardened.q))
@@ -310,15 +353,18 @@ def solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions = _D
         # feasibility first like the other extra starts: inside the soft margins the
         # penalty path can stall on the potential's steep wall.
         continued = hardened is not None and tried == 2
-        run = run_local(
-            problem,
-            x_start,
-            max_iterations,
-            gtol,
-            feasibility_first=tried > 1,
-            warm=(warm and tried == 1) or continued,
-            metric=options.metric,
-        )
+        if screened is not None and tried == 1:
+            run = screened
+        else:
+            run = run_local(
+                problem,
+                x_start,
+                max_iterations,
+                gtol,
+                feasibility_first=tried > 1,
+                warm=(warm and tried == 1) or continued,
+                metric=options.metric,
+            )
         total_iterations += run.iterations
         total_evaluations += run.evaluations
         with lock:

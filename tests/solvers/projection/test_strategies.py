@@ -285,3 +285,52 @@ def test_soft_obstacle_result_keeps_the_links_out() -> None:
     for obstacle in soft.obstacles:
         assert term.clearances(soft.kinematics(result.q))[obstacle.name] >= obstacle.margin
     assert result.objective < 1e3
+
+
+def _desk_task(target, hard: bool = True) -> Task:
+    desk = {
+        "name": "desk",
+        "primitive": "box",
+        "size": [0.8, 1.6, 0.04],
+        "pose": {"position": [0.55, 0.0, -0.2]},
+        "margin": 0.01,
+        "hard": hard,
+        "links": ["right_upper_arm", "right_forearm", "right_hand"],
+    }
+    if not hard:
+        desk["rho_0"] = 0.05
+    return Task.from_dict(
+        {
+            "human": "full_body",
+            "goals": [{"kind": "position", "frame": "right_grip", "target": target, "hard": True}],
+            "costs": [{"kind": "discomfort"}],
+            "obstacles": [desk],
+        }
+    )
+
+
+@pytest.mark.parametrize("hard", [True, False])
+def test_obstacle_that_does_not_act_is_screened(hard: bool) -> None:
+    """A desk below the target: the obstacle-free minimum is clear, so it is the answer."""
+    task = _desk_task([0.45, -0.25, 0.2], hard)
+    res = solve(task, "projection")
+    free = solve(task.without_obstacles(), "projection")
+    assert res.info["path"] == "screened"
+    assert res.reached and res.info["clear"]
+    np.testing.assert_array_equal(res.q, free.q)
+    assert task.obstacles_clear(res.q)
+    ref = solve(task, "ipopt")
+    assert res.objective == pytest.approx(ref.objective, rel=1e-3)
+
+
+@pytest.mark.parametrize("hard", [True, False])
+def test_obstacle_that_acts_is_not_screened(hard: bool) -> None:
+    """A target just above the desk top near the body: the free minimum's forearm dips in."""
+    task = _desk_task([0.35, -0.25, -0.13], hard)
+    free = solve(task.without_obstacles(), "projection")
+    assert not task.obstacles_clear(free.q)
+    res = solve(task, "projection")
+    assert res.info["path"] != "screened"
+    assert res.reached and res.info["clear"]
+    if hard:
+        assert res.info["clearances"]["desk"] >= 0.01 - 1e-6
