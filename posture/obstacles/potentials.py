@@ -41,6 +41,7 @@ from posture.obstacles.compound import Obstacle
 from posture.obstacles.layout import clearance_structure
 from posture.obstacles.links import Link, LinkDistance, LinkSet
 from posture.obstacles.pairs import LinkPairs, PairDistances
+from posture.terms.compiled import SegmentClearances
 
 
 def firas(rho: float, rho_0: float, eta: float, rho_min: float = 0.0) -> tuple[float, float]:
@@ -352,6 +353,37 @@ class ClearanceConstraint:
         object.__setattr__(bound, "_margins3", np.tile(margins, 3))
         object.__setattr__(bound, "_scales3", np.tile(scales, 3))
         return bound
+
+    def compiled_form(self) -> SegmentClearances | None:
+        """The rows as :class:`~posture.terms.SegmentClearances` for the fused kernels.
+
+        None when a row's primitive has no kernel (cylinders, cones, envelopes) or an
+        obstacle moves.
+        """
+        pairs, link_set = self._pairs, self._links
+        if pairs is None or link_set is None:
+            raise PostureError("bind the clearance constraint first")
+        if pairs.fast.size != len(pairs.rows) or any(o.moving for o in self.obstacles):
+            return None
+        frames, offsets = [], []
+        for i in pairs.links:
+            link = link_set.links[i]
+            frames += [link.start, link.end]
+            offsets += [link.start_offset, link.end_offset]
+        rotation, origin = pairs.placements(self.time)
+        return SegmentClearances(
+            frames=tuple(frames),
+            offsets=np.array(offsets).reshape(-1, 3),
+            start=2 * pairs.link_row,
+            end=2 * pairs.link_row + 1,
+            code=pairs.codes,
+            parameters=pairs.parameters,
+            rotation=rotation,
+            origin=origin,
+            radius=pairs.radii,
+            margin=self._margins,
+            tolerance=1.0 / self._scales,
+        )
 
     def at_time(self, t: float) -> ClearanceConstraint:
         """A copy (still bound) at time ``t`` [s]."""

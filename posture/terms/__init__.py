@@ -9,7 +9,7 @@ handles and the contract tests. See ``docs/extending.md``.
 """
 
 from posture.terms.base import Handle, Term
-from posture.terms.compiled import FramePoint, JointQuadratic
+from posture.terms.compiled import FramePoint, JointQuadratic, SegmentClearances
 from posture.terms.registry import (
     cost_class,
     cost_kinds,
@@ -22,6 +22,7 @@ __all__ = [
     "FramePoint",
     "Handle",
     "JointQuadratic",
+    "SegmentClearances",
     "Term",
     "cost_class",
     "cost_kinds",

@@ -12,7 +12,7 @@ import pytest
 
 import posture
 from posture.humans import Human
-from posture.solvers.projection.merit import compile_task
+from posture.solvers.projection.compiled import compile_task
 from posture.task import Task
 from posture.terms import FramePoint, JointQuadratic, cost_kinds, goal_kinds, is_builtin
 from posture.terms import symbolic as forms

@@ -38,7 +38,7 @@ from posture.solvers.ipopt.nested import nested_problem
 from posture.solvers.ipopt.nlp import TaskNLP, task_nlp
 from posture.solvers.ipopt.options import IpoptOptions
 from posture.solvers.ipopt.phases import Phases, Run
-from posture.solvers.projection.merit import compile_task
+from posture.solvers.projection.compiled import compile_task
 from posture.task import Evaluation, Task
 from posture.terms import symbolic
 

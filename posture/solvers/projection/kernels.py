@@ -29,8 +29,14 @@ import pinocchio as pin
 
 from posture.humans.joints import AXES, PRISMATIC_JOINTS, REVOLUTE_JOINTS
 from posture.jit import jit as _jit
+from posture.obstacles.kernels import segment_rows
 
 STATUS = ("kkt", "max_iterations", "no_descent")
+#: Largest joint change of one Newton step with clearance rows [rad or m]
+#: (``merit.MAX_STEP``).
+MAX_STEP = 0.3
+#: Initial penalty of the clearance rows (``MultiplierOptions.penalty_angular``).
+ROW_PENALTY = 10.0
 
 _REVOLUTE, _PRISMATIC = 0, 1
 
@@ -64,10 +70,16 @@ class Chains:
     ancestor: np.ndarray
 
 
-def native_chains(model: pin.Model, frame_ids: list[int]) -> Chains | None:
-    """The chains of the given frames, or None if a joint on them is not supported."""
+def native_chains(
+    model: pin.Model, frame_ids: list[int], points: tuple[tuple[int, np.ndarray], ...] = ()
+) -> Chains | None:
+    """The chains of the given frames, or None if a joint on them is not supported.
+
+    ``points``: (frame id, offset (3,) [m] in that frame) of points fixed in frames, chained
+    after the frames (the end points of clearance capsules).
+    """
     joints: set[int] = set()
-    for fid in frame_ids:
+    for fid in list(frame_ids) + [fid for fid, _ in points]:
         joints.update(list(model.supports[model.frames[fid].parentJoint])[1:])
     order = sorted(joints)  # Pinocchio numbers parents before children
     where = {j: i for i, j in enumerate(order)}
@@ -100,14 +112,19 @@ def native_chains(model: pin.Model, frame_ids: list[int]) -> Chains | None:
         rotation[i] = placement.rotation
         translation[i] = placement.translation
         q_index[i] = model.idx_qs[j]
-    k = len(frame_ids)
+    every = [(fid, None) for fid in frame_ids] + list(points)
+    k = len(every)
     frame_joint = np.zeros(k, dtype=np.int64)
     frame_offset = np.zeros((k, 3))
     ancestor = np.zeros((k, m), dtype=np.bool_)
-    for f, fid in enumerate(frame_ids):
+    for f, (fid, offset) in enumerate(every):
         frame = model.frames[fid]
+        if frame.parentJoint not in where:  # a frame of the fixed base
+            return None
         frame_joint[f] = where[frame.parentJoint]
         frame_offset[f] = frame.placement.translation
+        if offset is not None:
+            frame_offset[f] += frame.placement.rotation @ np.asarray(offset, dtype=float)
         for j in list(model.supports[frame.parentJoint])[1:]:
             ancestor[f, where[j]] = True
     return Chains(
@@ -221,12 +238,14 @@ def _add_curvature(h, jac, vx, vy, vz, scale):  # noqa: ANN001, ANN202
 
 
 @_jit
-def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: ANN001, ANN202
+def _merit(x, want_h, mode, model, goals, rows, quad, lam, mu, work, g, h):  # noqa: ANN001, ANN202
     """Merit value; gradient into g (n,) and, with want_h, the Hessian into h (n, n).
 
-    ``mode`` 0: soft goals, quadratic costs and the hard goals' augmented-Lagrangian ball
-    terms (``merit.NewtonMerit``). ``mode`` 1: the feasibility problem, hard goals as
-    unit-weight soft goals and nothing else (``merit.FeasibilityMerit`` without its 1e-9 I).
+    ``mode`` 0: soft goals, quadratic costs, the hard goals' augmented-Lagrangian ball
+    terms and the clearance rows' (``merit.NewtonMerit``). ``mode`` 1: the feasibility
+    problem, hard goals as unit-weight soft goals and nothing else
+    (``merit.FeasibilityMerit`` without its 1e-9 I). ``mode`` 2: the objective alone (soft
+    goals and costs).
     """
     parent, kind, axis, rotation, translation, var, q = model[:7]
     frame_joint, frame_offset, ancestor = model[7:10]
@@ -245,7 +264,7 @@ def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: A
         for a in range(n):
             for b in range(n):
                 h[a, b] = 0.0
-    if mode == 0:
+    if mode != 1:
         for t in range(centre.shape[0]):
             for a in range(n):
                 d = x[a] - centre[t, a]
@@ -257,6 +276,8 @@ def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: A
     for k in range(target.shape[0]):
         is_hard = hard[k]
         if mode == 1 and not is_hard:
+            continue
+        if mode == 2 and is_hard:
             continue
         if mode == 0 and not is_hard and weight[k] == 0.0:
             continue
@@ -343,6 +364,93 @@ def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: A
                     if a != b:
                         h[b, a] += e
             _add_curvature(h, jac, wx - s * px, wy - s * py, wz - s * pz, 1.0)
+    if mode == 0:
+        f += _add_rows(want_h, model, rows, work, g, h)
+    return f
+
+
+@_jit
+def _row_points(model, rows, work):  # noqa: ANN001, ANN202
+    """The links' end points and Jacobians (rows[12], rows[13]) and each row's m1, m2.
+
+    Needs the chain placements of :func:`_forward` in ``work``.
+    """
+    var, kind = model[5], model[1]
+    frame_joint, frame_offset, ancestor = model[7], model[8], model[9]
+    o_rot, o_pos, o_axis = work[0], work[1], work[2]
+    pframe, pa, pb = rows[0], rows[1], rows[2]
+    ppos, pjac, m1, m2 = rows[12], rows[13], rows[14], rows[15]
+    for i in range(pframe.shape[0]):
+        _frame_jacobian(
+            pframe[i], var, kind, frame_joint, frame_offset, ancestor, o_rot, o_pos, o_axis,
+            ppos[i], pjac[i],
+        )  # fmt: skip
+    for r in range(pa.shape[0]):
+        for a in range(3):
+            m1[r, a] = ppos[pa[r], a]
+            m2[r, a] = ppos[pb[r], a]
+
+
+@_jit
+def _row_values(model, rows, work):  # noqa: ANN001, ANN202
+    """Clearance rows g = (margin - d) / tolerance into rows[20] (P,); their largest."""
+    code, param, rot, origin, radius, margin, scale = rows[3:10]
+    m1, m2, lamv, rho, normal, feature, gval = rows[14:21]
+    _row_points(model, rows, work)
+    segment_rows(code, param, rot, origin, m1, m2, lamv, rho, normal, feature)
+    top = -math.inf
+    for r in range(code.shape[0]):
+        gval[r] = (margin[r] - (rho[r] - radius[r])) * scale[r]
+        top = max(top, gval[r])
+    return top
+
+
+@_jit
+def _add_rows(want_h, model, rows, work, g, h):  # noqa: ANN001, ANN202
+    r"""The clearance rows' Rockafellar terms: value; gradient into g, Hessian into h.
+
+    Row r: g_r = (margin_r - d_r) / tol_r <= 0 with d_r the capsule distance of a link to
+    a primitive; term (max(0, lambda_r + mu g_r)^2 - lambda_r^2) / (2 mu). The gradient of
+    d_r is the PSP gradient (Khatib 1986 eq. 20): n^T ((1 - l) J_m1 + l J_m2) at the
+    closest point m = (1 - l) m1 + l m2 with outward normal n; the Hessian adds
+    mu grad g grad g^T over the active rows and t_r times the kinematic curvature of the
+    closest point with l and n held (``ClearanceConstraint.curvature``).
+    """
+    pa, pb = rows[1], rows[2]
+    count = pa.shape[0]
+    if count == 0:
+        return 0.0
+    scale, rlam, rmu = rows[9], rows[10], rows[11]
+    pjac, lamv, normal, gval, dg = rows[13], rows[16], rows[18], rows[20], rows[21]
+    _row_values(model, rows, work)
+    mu = rmu[0]
+    n = g.shape[0]
+    f = 0.0
+    for r in range(count):
+        t = rlam[r] + mu * gval[r]
+        if t <= 0.0:
+            f -= rlam[r] * rlam[r] / (2.0 * mu)
+            continue
+        f += (t * t - rlam[r] * rlam[r]) / (2.0 * mu)
+        lr = lamv[r]
+        nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
+        ja, jb = pjac[pa[r]], pjac[pb[r]]
+        for a in range(n):
+            da = nx * ja[0, a] + ny * ja[1, a] + nz * ja[2, a]
+            db = nx * jb[0, a] + ny * jb[1, a] + nz * jb[2, a]
+            dg[a] = -scale[r] * ((1.0 - lr) * da + lr * db)
+            g[a] += t * dg[a]
+        if not want_h:
+            continue
+        for a in range(n):
+            for b in range(a, n):
+                e = mu * dg[a] * dg[b]
+                h[a, b] += e
+                if a != b:
+                    h[b, a] += e
+        c = -t * scale[r]
+        _add_curvature(h, ja, nx, ny, nz, c * (1.0 - lr))
+        _add_curvature(h, jb, nx, ny, nz, c * lr)
     return f
 
 
@@ -682,9 +790,12 @@ def _count_hard(hard):  # noqa: ANN001, ANN202
 
 @_jit
 def _projected_newton(
-    x0, lo, hi, max_iterations, gtol, delta1, mode, model, goals, quad, lam, mu, work, counter
+    x0, lo, hi, max_iterations, gtol, delta1, mode, model, goals, rows, quad, lam, mu, work, counter
 ):  # noqa: ANN001, ANN202, E501
-    """Projected Newton (``newton.projected_newton`` without its stall rule and step bound).
+    """Projected Newton (``newton.projected_newton`` without its stall rule).
+
+    With clearance rows (mode 0) a step moves no joint more than ``MAX_STEP``: the rows'
+    linearisations hold over short steps only.
 
     Returns:
         (x, f, status, iterations); the merit evaluations are added to counter[0].
@@ -699,7 +810,7 @@ def _projected_newton(
     xt = np.empty(n)
     free = np.empty(n, dtype=np.bool_)
     counter[0] += 1
-    f = _merit(x, True, mode, model, goals, quad, lam, mu, work, g, h)
+    f = _merit(x, True, mode, model, goals, rows, quad, lam, mu, work, g, h)
     status = 1
     it = 0
     while True:
@@ -718,6 +829,13 @@ def _projected_newton(
             binding = (x[a] <= lo[a] + eps and g[a] > 0.0) or (x[a] >= hi[a] - eps and g[a] < 0.0)
             free[a] = not binding
         _newton_direction(h, g, free, s)
+        if mode == 0 and rows[1].shape[0] > 0:
+            top = 0.0
+            for a in range(n):
+                top = max(top, abs(s[a]))
+            if top > MAX_STEP:
+                for a in range(n):
+                    s[a] *= MAX_STEP / top
         found = False
         have_h = False
         gamma = 1.0
@@ -731,7 +849,7 @@ def _projected_newton(
                 xt[a] = min(max(x[a] + gamma * s[a], lo[a]), hi[a])
                 decrease += g[a] * (xt[a] - x[a])
             counter[0] += 1
-            ft = _merit(xt, trial == 0, mode, model, goals, quad, lam, mu, work, gt, ht)
+            ft = _merit(xt, trial == 0, mode, model, goals, rows, quad, lam, mu, work, gt, ht)
             if decrease < 0.0 and ft <= f + delta1 * decrease:
                 found = True
                 have_h = trial == 0
@@ -761,7 +879,7 @@ def _projected_newton(
                     h[a, b] = ht[a, b]
         else:
             counter[0] += 1
-            f = _merit(x, True, mode, model, goals, quad, lam, mu, work, g, h)
+            f = _merit(x, True, mode, model, goals, rows, quad, lam, mu, work, g, h)
         if moved <= 1e-12 * (1.0 + top) or gained <= 1e-15 * (1.0 + abs(f)):
             status = 0 if pgn <= 1e3 * gtol else 2
             break
@@ -769,8 +887,12 @@ def _projected_newton(
 
 
 @_jit
-def _worst_error(x, model, goals, work, tolerance):  # noqa: ANN001, ANN202
-    """Largest |r_k| / tol_k over the hard goals at x; residuals into work[6] (k, 3)."""
+def _worst_error(x, model, goals, rows, work, tolerance, with_rows):  # noqa: ANN001, ANN202
+    """Largest |r_k| / tol_k over the hard goals at x; residuals into work[6] (k, 3).
+
+    ``with_rows``: a clearance row closer than its margin (by more than 1e-9 m) counts as
+    1 + g (``NewtonMerit.violations``); its values are left in rows[20].
+    """
     parent, kind, axis, rotation, translation, var, q = model[:7]
     frame_joint, frame_offset = model[7], model[8]
     target, _, hard = goals[0], goals[1], goals[2]
@@ -796,11 +918,17 @@ def _worst_error(x, model, goals, work, tolerance):  # noqa: ANN001, ANN202
             raw[k, a] = p - target[k, a]
             norm += raw[k, a] * raw[k, a]
         worst = max(worst, math.sqrt(norm) / tolerance[k])
+    if with_rows and rows[1].shape[0] > 0:
+        _row_values(model, rows, work)
+        gval, scale = rows[20], rows[9]
+        for r in range(gval.shape[0]):
+            if gval[r] > 1e-9 * scale[r]:
+                worst = max(worst, 1.0 + gval[r])
     return worst
 
 
 @_jit
-def _estimate_multipliers(x, lo, hi, model, goals, quad, work, lam):  # noqa: ANN001, ANN202
+def _estimate_multipliers(x, lo, hi, model, goals, rows, quad, work, lam):  # noqa: ANN001, ANN202
     """Least-squares multipliers of the hard goals at x: min |Z^T (grad f + J^T lam)|.
 
     ``f`` is the objective without the hard goals (soft goals and costs), J stacks the hard
@@ -816,8 +944,8 @@ def _estimate_multipliers(x, lo, hi, model, goals, quad, work, lam):  # noqa: AN
     zero = np.zeros_like(lam)
     g = np.empty(n)
     h = np.empty((1, 1))
-    _merit(x, False, 0, model, goals, quad, zero, 0.0, work, g, h)  # leaves the FK in work
-    rows = np.zeros((3 * hard.shape[0], n))
+    _merit(x, False, 0, model, goals, rows, quad, zero, 0.0, work, g, h)  # leaves the FK in work
+    jrows = np.zeros((3 * hard.shape[0], n))
     count = 0
     for k in range(hard.shape[0]):
         if not hard[k]:
@@ -828,16 +956,16 @@ def _estimate_multipliers(x, lo, hi, model, goals, quad, work, lam):  # noqa: AN
         for a in range(3):
             for v in range(n):
                 held = (x[v] <= lo[v] and g[v] > 0.0) or (x[v] >= hi[v] and g[v] < 0.0)
-                rows[count + a, v] = 0.0 if held else jac[a, v]
+                jrows[count + a, v] = 0.0 if held else jac[a, v]
         count += 3
     normal = np.zeros((count, count))
     rhs = np.zeros(count)
     for a in range(count):
         for v in range(n):
-            rhs[a] += rows[a, v] * g[v]
+            rhs[a] += jrows[a, v] * g[v]
         for b in range(count):
             for v in range(n):
-                normal[a, b] += rows[a, v] * rows[b, v]
+                normal[a, b] += jrows[a, v] * jrows[b, v]
         normal[a, a] += 1e-12
     sol = np.empty(count)
     if not _cholesky_solve(normal, rhs, sol):
@@ -862,6 +990,7 @@ def _multipliers(
     max_outer,
     model,
     goals,
+    rows,
     quad,
     tolerance,
     lam,
@@ -871,6 +1000,10 @@ def _multipliers(
     estimate,
 ):  # noqa: ANN001, ANN202, E501
     """The method of multipliers with the Newton schedule (``multipliers.method_of_multipliers``).
+
+    Clearance rows (Rockafellar's form) start from zero multipliers and ``ROW_PENALTY``;
+    their multipliers rows[10] and penalty rows[11] are updated as the angular rows of
+    ``multipliers._update_multipliers``.
 
     Returns:
         (x, f, status, feasible, outer, iterations).
@@ -890,14 +1023,20 @@ def _multipliers(
     best_status = 1
     outer = 0
     tol = max(gtol, loose)
-    if estimate > 0.0 and _worst_error(x, model, goals, work, tolerance) <= estimate:
-        _estimate_multipliers(x, lo, hi, model, goals, quad, work, lam)
+    rlam, rmu, gval = rows[10], rows[11], rows[20]
+    has_rows = rlam.shape[0] > 0
+    rlam[:] = 0.0
+    rmu[0] = ROW_PENALTY
+    prev_rows = math.inf
+    if estimate > 0.0 and _worst_error(x, model, goals, rows, work, tolerance, True) <= estimate:
+        _estimate_multipliers(x, lo, hi, model, goals, rows, quad, work, lam)
     for outer in range(1, max_outer + 1):
         x, f, status, its = _projected_newton(
-            x, lo, hi, max_iterations, tol, 1e-4, 0, model, goals, quad, lam, mu, work, counter
-        )
+            x, lo, hi, max_iterations, tol, 1e-4, 0, model, goals, rows, quad, lam, mu, work,
+            counter,
+        )  # fmt: skip
         total += its
-        worst = _worst_error(x, model, goals, work, tolerance)
+        worst = _worst_error(x, model, goals, rows, work, tolerance, True)
         if worst <= 1.0 and status != 1 and tol > gtol:
             x, f, status, its = _projected_newton(
                 x,
@@ -909,6 +1048,7 @@ def _multipliers(
                 0,
                 model,
                 goals,
+                rows,
                 quad,
                 lam,
                 mu,
@@ -916,7 +1056,7 @@ def _multipliers(
                 counter,
             )
             total += its
-            worst = _worst_error(x, model, goals, work, tolerance)
+            worst = _worst_error(x, model, goals, rows, work, tolerance, True)
         tol = max(gtol, 0.1 * tol)
         if worst < best_worst:
             best_worst, best_x, best_f, best_status = worst, x.copy(), f, status
@@ -941,7 +1081,16 @@ def _multipliers(
         if norm > 0.25 * prev:
             mu *= 10.0
         prev = norm
-        if mu > 1e12:
+        if has_rows:
+            # gval holds the rows at x (_worst_error above).
+            top = 0.0
+            for r in range(rlam.shape[0]):
+                rlam[r] = max(0.0, rlam[r] + rmu[0] * gval[r])
+                top = max(top, gval[r])
+            if top > 0.25 * prev_rows:
+                rmu[0] *= 10.0
+            prev_rows = top
+        if mu > 1e12 or rmu[0] > 1e12:
             break
     return best_x, best_f, best_status, best_worst <= 1.0, outer, total
 
@@ -957,6 +1106,7 @@ def _predicted(
     max_outer,
     model,
     goals,
+    rows,
     quad,
     tolerance,
     lam,
@@ -996,8 +1146,8 @@ def _predicted(
     # once more if the multipliers turned (the shift is first-order).
     for round_ in range(3):
         x, _, s2, ok, o, t = _multipliers(
-            x, lo, hi, inner, gtol, penalty, max_outer, model, aims, quad, tight, lam, work,
-            counter, loose, np.inf,
+            x, lo, hi, inner, gtol, penalty, max_outer, model, aims, rows, quad, tight, lam,
+            work, counter, loose, np.inf,
         )  # fmt: skip
         its += t
         outer += o
@@ -1005,7 +1155,7 @@ def _predicted(
             return x, 0.0, s2, False, outer, its
         if round_ == 2:
             break
-        _estimate_multipliers(x, lo, hi, model, aims, quad, work, lam)
+        _estimate_multipliers(x, lo, hi, model, aims, rows, quad, work, lam)
         change = 0.0
         for k in range(n_goals):
             norm = math.sqrt(lam[k, 0] ** 2 + lam[k, 1] ** 2 + lam[k, 2] ** 2)
@@ -1016,12 +1166,12 @@ def _predicted(
                     moved[k, a] = aim
         if round_ > 0 and change <= 1e-3:
             break
-    if _worst_error(x, model, goals, work, tolerance) > 1.0:
+    if _worst_error(x, model, goals, rows, work, tolerance, False) > 1.0:
         return x, 0.0, s2, False, outer, its
     # The merit of the raw task at x (reported as the final value).
     g = np.empty(x0.shape[0])
     h = np.empty((1, 1))
-    f = _merit(x, False, 0, model, goals, quad, np.zeros_like(lam), 0.0, work, g, h)
+    f = _merit(x, False, 2, model, goals, rows, quad, lam, 0.0, work, g, h)
     return x, f, s2, True, outer, its
 
 
@@ -1046,14 +1196,21 @@ def solve(
     feasibility_first,
     model,
     goals,
+    rows,
     quad,
     tolerance,
     work,
     loose,
     estimate,
     predictor,
+    explore,
 ):  # noqa: ANN001, ANN201, E501
     """A fused task solved (``multipliers.solve_fused``); with ``predictor``, _predicted first.
+
+    With clearance rows there is no predictor (it knows equalities only), and with
+    ``explore`` both attempts run, from x0 and feasibility first, and the better one is
+    kept (``strategies._run_newton``): from far away the clearances make the penalty path
+    end in another basin than the one next to the goal.
 
     Returns:
         (x, f, status, feasible, outer, iterations, evaluations).
@@ -1063,92 +1220,90 @@ def solve(
     n_goals = hard.shape[0]
     lam = np.zeros((n_goals, 3))
     inner = min(max_iterations, 100)
+    has_rows = rows[1].shape[0] > 0
     any_hard = False
     for k in range(n_goals):
         any_hard = any_hard or hard[k]
-    if not any_hard:
+    if not any_hard and not has_rows:
         x, f, status, its = _projected_newton(
-            x0, lo, hi, max_iterations, gtol, 1e-4, 0, model, goals, quad, lam, 0.0, work, counter
-        )
+            x0, lo, hi, max_iterations, gtol, 1e-4, 0, model, goals, rows, quad, lam, 0.0, work,
+            counter,
+        )  # fmt: skip
         return x, f, status, True, 0, its, counter[0]
     total = 0
     outer = 0
-    if predictor and not feasibility_first:
+    if predictor and not feasibility_first and not has_rows:
         out = _predicted(
-            x0,
-            lo,
-            hi,
-            inner,
-            gtol,
-            penalty,
-            max_outer,
-            model,
-            goals,
-            quad,
-            tolerance,
-            lam,
-            work,
-            counter,
-            loose,
-        )
+            x0, lo, hi, inner, gtol, penalty, max_outer, model, goals, rows, quad, tolerance,
+            lam, work, counter, loose,
+        )  # fmt: skip
         total += out[5]
         if out[3]:
             return out[0], out[1], out[2], True, out[4], total, counter[0]
         lam[:] = 0.0
-    if not feasibility_first:
+    first = False
+    x1, f1, s1 = x0, 0.0, 1
+    if not feasibility_first or not any_hard:
         x1, f1, s1, first, outer, t1 = _multipliers(
-            x0,
-            lo,
-            hi,
-            inner,
-            gtol,
-            penalty,
-            max_outer,
-            model,
-            goals,
-            quad,
-            tolerance,
-            lam,
-            work,
-            counter,
-            loose,
-            estimate,
-        )
+            x0, lo, hi, inner, gtol, penalty, max_outer, model, goals, rows, quad, tolerance,
+            lam, work, counter, loose, estimate,
+        )  # fmt: skip
         total += t1
-        if first:
+        if first and not (has_rows and explore and any_hard):
             return x1, f1, s1, True, outer, total, counter[0]
+        if not any_hard:
+            return x1, f1, s1, first, outer, total, counter[0]
     # Feasibility first (CONS-DOT).
     xr, fr, sr, itr = _projected_newton(
-        x0, lo, hi, inner, 1e-12, 1e-4, 1, model, goals, quad, lam, 0.0, work, counter
+        x0, lo, hi, inner, 1e-12, 1e-4, 1, model, goals, rows, quad, lam, 0.0, work, counter
     )
     total += itr
-    if _worst_error(xr, model, goals, work, tolerance) > 1.0:
+    if _worst_error(xr, model, goals, rows, work, tolerance, False) > 1.0:
+        if first:
+            return x1, f1, s1, True, outer, total, counter[0]
         # Out of reach from here: the closest posture is the best compromise.
         g = np.empty(x0.shape[0])
         h = np.empty((1, 1))
-        f = _merit(xr, False, 0, model, goals, quad, lam, penalty, work, g, h)
+        f = _merit(xr, False, 0, model, goals, rows, quad, lam, penalty, work, g, h)
         return xr, f, sr, False, outer, total, counter[0]
     lam[:] = 0.0
     x2, f2, s2, second, outer2, total2 = _multipliers(
-        xr,
-        lo,
-        hi,
-        inner,
-        gtol,
-        penalty,
-        max_outer,
-        model,
-        goals,
-        quad,
-        tolerance,
-        lam,
-        work,
-        counter,
-        loose,
-        0.0,
-    )
+        xr, lo, hi, inner, gtol, penalty, max_outer, model, goals, rows, quad, tolerance, lam,
+        work, counter, loose, 0.0,
+    )  # fmt: skip
     total += total2
+    if first and second:
+        # Both feasible: the lower objective.
+        g = np.empty(x0.shape[0])
+        h = np.empty((1, 1))
+        o1 = _merit(x1, False, 2, model, goals, rows, quad, lam, 0.0, work, g, h)
+        o2 = _merit(x2, False, 2, model, goals, rows, quad, lam, 0.0, work, g, h)
+        if o1 <= o2:
+            return x1, f1, s1, True, outer + outer2, total, counter[0]
+    elif first:
+        return x1, f1, s1, True, outer + outer2, total, counter[0]
     return x2, f2, s2, second, outer + outer2, total, counter[0]
+
+
+def row_buffers(points: int, count: int, n: int) -> tuple:
+    """The kernels' buffers of the clearance rows, ``rows[12:]``.
+
+    The links' end points (points, 3) and their Jacobians (points, 6, n); per row m1, m2
+    (count, 3), lambda, rho (count,), normal (count, 3), feature (count,) int64, g (count,);
+    one row's gradient (n,).
+    """
+    return (
+        np.zeros((points, 3)),
+        np.zeros((points, 6, n)),
+        np.zeros((count, 3)),
+        np.zeros((count, 3)),
+        np.zeros(count),
+        np.zeros(count),
+        np.zeros((count, 3)),
+        np.zeros(count, dtype=np.int64),
+        np.zeros(count),
+        np.zeros(n),
+    )
 
 
 def work_buffers(m: int, n: int, k: int) -> tuple:
@@ -1175,6 +1330,7 @@ __all__ = [
     "cholesky_apply",
     "native_chains",
     "predict",
+    "row_buffers",
     "solve",
     "work_buffers",
 ]

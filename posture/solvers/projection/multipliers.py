@@ -24,13 +24,9 @@ import numpy as np
 
 from posture.solvers.projection import kernels
 from posture.solvers.projection.bfgs import BFGSOptions, minimize_restarted
+from posture.solvers.projection.compiled import CompiledTask
 from posture.solvers.projection.constraints import LinearConstraints
-from posture.solvers.projection.merit import (
-    EXACT_WITHIN,
-    CompiledTask,
-    MeritFunction,
-    NewtonMerit,
-)
+from posture.solvers.projection.merit import EXACT_WITHIN, MeritFunction, NewtonMerit
 from posture.solvers.projection.newton import NewtonResult, projected_newton
 from posture.solvers.projection.qp import solve_qp
 from posture.task.reduced import ReducedProblem
@@ -403,6 +399,7 @@ def solve_fused(
     max_outer: int = 30,
     feasibility_first: bool = False,
     predictor: bool = True,
+    explore: bool = True,
 ) -> tuple[NewtonResult, bool, int, int]:
     """A fused task solved in one kernel call (``kernels.solve``).
 
@@ -415,13 +412,15 @@ def solve_fused(
     starts, where a quick "out of reach" verdict matters most). The multiplier and Newton
     loops are the compiled forms of :func:`method_of_multipliers` with the Newton schedule
     and of :func:`~posture.solvers.projection.newton.projected_newton` (without its stall
-    rule and step bound).
+    rule). With clearance rows there is no predictor; with ``explore`` both attempts run
+    and the better is kept (as ``strategies._run_newton`` does for obstacles, except from
+    a warm start).
 
     Returns:
         The last inner result (its gradient not kept), whether every hard goal is within
         tolerance, the outer iterations and the total inner iterations.
     """
-    model, goals, quad, tolerance, work = merit.native_problem()
+    model, goals, rows, quad, tolerance, work = merit.native_problem()
     x, f, status, feasible, outer, total, evaluations = kernels.solve(
         np.ascontiguousarray(x0, dtype=float),
         merit.lower,
@@ -433,12 +432,14 @@ def solve_fused(
         feasibility_first,
         model,
         goals,
+        rows,
         quad,
         tolerance,
         work,
         INNER_GTOL,
         ESTIMATE_WITHIN,
         predictor,
+        explore,
     )
     merit.evaluations += int(evaluations)
     res = NewtonResult(

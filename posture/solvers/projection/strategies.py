@@ -29,13 +29,9 @@ import numpy as np
 from posture.goals import PositionGoal
 from posture.result import Result
 from posture.solvers.projection.bfgs import BFGSOptions, minimize_restarted
+from posture.solvers.projection.compiled import compile_task
 from posture.solvers.projection.constraints import LinearConstraints
-from posture.solvers.projection.merit import (
-    FeasibilityMerit,
-    MeritFunction,
-    NewtonMerit,
-    compile_task,
-)
+from posture.solvers.projection.merit import FeasibilityMerit, MeritFunction, NewtonMerit
 from posture.solvers.projection.multipliers import (
     MultiplierOptions,
     solve_fused,
@@ -101,7 +97,7 @@ def run_local(
     fused = compile_task(problem.task, problem.full(x0))
     if fused is not None:
         res, feasible, outer, iterations = solve_fused(
-            fused, x0, max_iterations, gtol, feasibility_first=feasibility_first
+            fused, x0, max_iterations, gtol, feasibility_first=feasibility_first, explore=not warm
         )
         status = res.status if feasible else "infeasible"
         return _Run(res.x, status, feasible, iterations, fused.evaluations, outer)

@@ -10,7 +10,7 @@ from posture import PositionGoal, Task, load_human
 from posture.costs import DiscomfortCost
 from posture.humans import Human, example_robot_data_file
 from posture.solvers.projection import kernels as native
-from posture.solvers.projection.merit import compile_task
+from posture.solvers.projection.compiled import compile_task
 from posture.solvers.projection.multipliers import solve_fused
 from posture.task.reduced import ReducedProblem
 from tests.utils import one_dof_chain
@@ -141,7 +141,7 @@ def test_predictor_alone_meets_the_goal_with_kkt_multipliers(full_body: Human) -
     problem = ReducedProblem(task, task.initial)
     x0 = problem.start(task.initial)
     merit = compile_task(task, problem.full(x0))
-    model, goals, quad, _, work = merit.native_problem()
+    model, goals, rows, quad, _, work = merit.native_problem()
     counter = np.zeros(1, dtype=np.int64)
     x, ok, iterations = native.predict(
         x0, merit.lower, merit.upper, model, goals, quad, work, 60, 1e-6, 1e-4, counter
@@ -152,7 +152,9 @@ def test_predictor_alone_meets_the_goal_with_kkt_multipliers(full_body: Human) -
     assert np.linalg.norm(full_body.frame_position(q, "right_grip") - goal_target(task)) <= 1e-6
     # Stationary on the constraint: least-squares multipliers leave no free gradient.
     lam = np.zeros((1, 3))
-    assert native._estimate_multipliers(x, merit.lower, merit.upper, model, goals, quad, work, lam)
+    assert native._estimate_multipliers(
+        x, merit.lower, merit.upper, model, goals, rows, quad, work, lam
+    )
     _, g = problem.objective(x)  # the objective without the hard goal
     jac = task.kinematics(q).jacobian("right_grip")[:3, task.active]
     stationarity = g + jac.T @ lam[0]

@@ -9,14 +9,13 @@ from posture import PositionGoal, Task
 from posture.costs import DiscomfortCost, EffortCost
 from posture.humans import Human
 from posture.solvers.projection import kernels
-from posture.solvers.projection.merit import (
+from posture.solvers.projection.compiled import (
     CompiledTask,
-    FeasibilityMerit,
-    NewtonMerit,
     _fused_cost,
     _fused_goal,
     compile_task,
 )
+from posture.solvers.projection.merit import FeasibilityMerit, NewtonMerit
 from posture.solvers.projection.multipliers import solve_fused
 from posture.solvers.projection.strategies import _run_newton
 from posture.task.reduced import ReducedProblem
@@ -41,7 +40,7 @@ def test_compiled_merit_is_the_numpy_merit(full_body: Human, distance: float) ->
     problem = ReducedProblem(task, task.initial)
     merit = compile_task(task, task.initial)
     assert merit is not None
-    model, goals, quad, _, work = merit.native_problem()
+    model, goals, rows, quad, _, work = merit.native_problem()
     reference = NewtonMerit(problem, 0.9, 50.0)
     phase1 = FeasibilityMerit(problem)
     n = problem.n
@@ -53,13 +52,13 @@ def test_compiled_merit_is_the_numpy_merit(full_body: Human, distance: float) ->
         f_ref, g_ref, h_ref = reference(x, hessian=True)
         lam = np.vstack([np.zeros((1, 3)), lam_hard])  # soft goal first, then the hard one
         g, h = np.zeros(n), np.zeros((n, n))
-        f = kernels._merit(x, True, 0, model, goals, quad, lam, 1e3, work, g, h)
+        f = kernels._merit(x, True, 0, model, goals, rows, quad, lam, 1e3, work, g, h)
         assert f == pytest.approx(f_ref, rel=1e-12)
         np.testing.assert_allclose(g, g_ref, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(h, h_ref, rtol=1e-10, atol=1e-10)
         # Feasibility mode: the hard goal alone, unit weight (FeasibilityMerit adds 1e-9 I).
         f_ref, g_ref, h_ref = phase1(x, hessian=True)
-        f = kernels._merit(x, True, 1, model, goals, quad, lam, 0.0, work, g, h)
+        f = kernels._merit(x, True, 1, model, goals, rows, quad, lam, 0.0, work, g, h)
         assert f == pytest.approx(f_ref, rel=1e-12)
         np.testing.assert_allclose(g, g_ref, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(h + 1e-9 * np.eye(n), h_ref, rtol=1e-10, atol=1e-10)

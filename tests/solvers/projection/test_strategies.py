@@ -12,7 +12,8 @@ from posture.costs import DiscomfortCost, TorqueCost
 from posture.goals import DirectionGoal
 from posture.humans import Human
 from posture.solvers.projection import ProjectionOptions
-from posture.solvers.projection.merit import NewtonMerit, compile_task
+from posture.solvers.projection.compiled import compile_task
+from posture.solvers.projection.merit import NewtonMerit
 from posture.solvers.projection.newton import projected_newton
 from posture.solvers.projection.strategies import _hardened_start, newton_applies
 from posture.task import catalogue_tasks
