@@ -188,11 +188,17 @@ class CompiledTask:
                 empty, empty, empty, empty, np.zeros((0, 3)), np.zeros((0, 3, 3)),
                 np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0),
             )  # fmt: skip
-        # The end points follow the goal frames in the chains (compile_task).
+        # The end points follow the goal frames in the chains (compile_task); the
+        # primitives three times over, for the rows of the links' end points too.
         points = np.arange(k, k + len(form.frames), dtype=np.int64)
+
+        def three(a: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(np.concatenate([a, a, a]))
+
         return (
-            points, form.start, form.end, form.code, form.parameters, form.rotation,
-            form.origin, form.radius, form.margin, 1.0 / form.tolerance,
+            points, form.start, form.end, three(form.code), three(form.parameters),
+            three(form.rotation), three(form.origin), form.radius, form.margin,
+            1.0 / form.tolerance,
         )  # fmt: skip
 
     def predict(self, x0: np.ndarray) -> np.ndarray | None:

@@ -370,38 +370,43 @@ def _merit(x, want_h, mode, model, goals, rows, quad, lam, mu, work, g, h):  # n
 
 
 @_jit
-def _row_points(model, rows, work):  # noqa: ANN001, ANN202
-    """The links' end points and Jacobians (rows[12], rows[13]) and each row's m1, m2.
+def _row_values(model, rows, work, ends):  # noqa: ANN001, ANN202
+    """Clearance rows g = (margin - d) / tolerance into rows[20]; the largest of the P rows.
 
-    Needs the chain placements of :func:`_forward` in ``work``.
+    The links' end points and their Jacobians go to rows[12], rows[13] (needs the chain
+    placements of :func:`_forward` in ``work``). With ``ends`` also the 2P rows of the
+    links' end points alone (rows P.. of their m1s, 2P.. of their m2s), for the step's
+    model (:func:`_rows_direction`).
     """
     var, kind = model[5], model[1]
     frame_joint, frame_offset, ancestor = model[7], model[8], model[9]
     o_rot, o_pos, o_axis = work[0], work[1], work[2]
-    pframe, pa, pb = rows[0], rows[1], rows[2]
-    ppos, pjac, m1, m2 = rows[12], rows[13], rows[14], rows[15]
+    pframe, pa, pb, code, param, rot, origin, radius, margin, scale = rows[:10]
+    ppos, pjac, m1, m2, lamv, rho, normal, feature, gval = rows[12:21]
     for i in range(pframe.shape[0]):
         _frame_jacobian(
             pframe[i], var, kind, frame_joint, frame_offset, ancestor, o_rot, o_pos, o_axis,
             ppos[i], pjac[i],
         )  # fmt: skip
-    for r in range(pa.shape[0]):
+    count = pa.shape[0]
+    used = 3 * count if ends else count
+    for r in range(count):
         for a in range(3):
             m1[r, a] = ppos[pa[r], a]
             m2[r, a] = ppos[pb[r], a]
-
-
-@_jit
-def _row_values(model, rows, work):  # noqa: ANN001, ANN202
-    """Clearance rows g = (margin - d) / tolerance into rows[20] (P,); their largest."""
-    code, param, rot, origin, radius, margin, scale = rows[3:10]
-    m1, m2, lamv, rho, normal, feature, gval = rows[14:21]
-    _row_points(model, rows, work)
-    segment_rows(code, param, rot, origin, m1, m2, lamv, rho, normal, feature)
+            if ends:
+                m1[count + r, a] = m2[count + r, a] = ppos[pa[r], a]
+                m1[2 * count + r, a] = m2[2 * count + r, a] = ppos[pb[r], a]
+    segment_rows(
+        code[:used], param[:used], rot[:used], origin[:used], m1[:used], m2[:used],
+        lamv[:used], rho[:used], normal[:used], feature[:used],
+    )  # fmt: skip
     top = -math.inf
-    for r in range(code.shape[0]):
-        gval[r] = (margin[r] - (rho[r] - radius[r])) * scale[r]
-        top = max(top, gval[r])
+    for r in range(used):
+        k = r % count
+        gval[r] = (margin[k] - (rho[r] - radius[k])) * scale[k]
+        if r < count:
+            top = max(top, gval[r])
     return top
 
 
@@ -414,37 +419,49 @@ def _add_rows(want_h, model, rows, work, g, h):  # noqa: ANN001, ANN202
     d_r is the PSP gradient (Khatib 1986 eq. 20): n^T ((1 - l) J_m1 + l J_m2) at the
     closest point m = (1 - l) m1 + l m2 with outward normal n; the Hessian adds
     mu grad g grad g^T over the active rows and t_r times the kinematic curvature of the
-    closest point with l and n held (``ClearanceConstraint.curvature``).
+    closest point with l and n held (``ClearanceConstraint.curvature``). Each row's
+    gradient (rows[21], with ``want_h`` the end points' rows too) and t_r (rows[22]) are
+    kept for :func:`_rows_direction`.
     """
     pa, pb = rows[1], rows[2]
     count = pa.shape[0]
     if count == 0:
         return 0.0
     scale, rlam, rmu = rows[9], rows[10], rows[11]
-    pjac, lamv, normal, gval, dg = rows[13], rows[16], rows[18], rows[20], rows[21]
-    _row_values(model, rows, work)
+    pjac, lamv, normal, gval, grad, tt = rows[13], rows[16], rows[18], rows[20], rows[21], rows[22]
+    _row_values(model, rows, work, want_h)
     mu = rmu[0]
     n = g.shape[0]
     f = 0.0
-    for r in range(count):
+    for r in range(3 * count if want_h else count):
+        k = r % count
+        lr = lamv[r]
+        nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
+        if r < count:
+            ja, jb = pjac[pa[k]], pjac[pb[k]]
+        elif r < 2 * count:
+            ja = jb = pjac[pa[k]]
+        else:
+            ja = jb = pjac[pb[k]]
+        for a in range(n):
+            da = nx * ja[0, a] + ny * ja[1, a] + nz * ja[2, a]
+            db = nx * jb[0, a] + ny * jb[1, a] + nz * jb[2, a]
+            grad[r, a] = -scale[k] * ((1.0 - lr) * da + lr * db)
+        if r >= count:
+            continue
         t = rlam[r] + mu * gval[r]
+        tt[r] = max(t, 0.0)
         if t <= 0.0:
             f -= rlam[r] * rlam[r] / (2.0 * mu)
             continue
         f += (t * t - rlam[r] * rlam[r]) / (2.0 * mu)
-        lr = lamv[r]
-        nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
-        ja, jb = pjac[pa[r]], pjac[pb[r]]
         for a in range(n):
-            da = nx * ja[0, a] + ny * ja[1, a] + nz * ja[2, a]
-            db = nx * jb[0, a] + ny * jb[1, a] + nz * jb[2, a]
-            dg[a] = -scale[r] * ((1.0 - lr) * da + lr * db)
-            g[a] += t * dg[a]
+            g[a] += t * grad[r, a]
         if not want_h:
             continue
         for a in range(n):
             for b in range(a, n):
-                e = mu * dg[a] * dg[b]
+                e = mu * grad[r, a] * grad[r, b]
                 h[a, b] += e
                 if a != b:
                     h[b, a] += e
@@ -452,6 +469,121 @@ def _add_rows(want_h, model, rows, work, g, h):  # noqa: ANN001, ANN202
         _add_curvature(h, ja, nx, ny, nz, c * (1.0 - lr))
         _add_curvature(h, jb, nx, ny, nz, c * lr)
     return f
+
+
+@_jit
+def _lifted_inverse(h, out):  # noqa: ANN001, ANN202
+    """Inverse of h into out, its eigenvalues lifted positive where it is not PD.
+
+    ``newton.lifted_inverse``.
+    """
+    n = h.shape[0]
+    low = np.zeros((n, n))
+    if cholesky(h, low):
+        col = np.empty(n)
+        e = np.zeros(n)
+        for j in range(n):
+            e[:] = 0.0
+            e[j] = 1.0
+            cholesky_apply(low, e, col)
+            for i in range(n):
+                out[i, j] = col[i]
+        return
+    sym = 0.5 * (h + h.T)
+    vals, vecs = np.linalg.eigh(sym)
+    top = 1.0
+    for a in range(n):
+        top = max(top, abs(vals[a]))
+    floor = 1e-6 * top
+    for i in range(n):
+        for j in range(n):
+            v = 0.0
+            for a in range(n):
+                v += vecs[i, a] * vecs[j, a] / max(abs(vals[a]), floor)
+            out[i, j] = v
+
+
+@_jit
+def _rows_direction(x, lo, hi, g, h, rows, s):  # noqa: ANN001, ANN202
+    r"""The step s (n,) on the merit's model with every clearance row linearised.
+
+    ``NewtonMerit.direction``, compiled: min g0^T s + s^T H0 s / 2 + (mu / 2) sum_i z_i^2
+    with z_i >= max(0, lambda_i / mu + c_ik + a_ik^T s) over each row's pieces k (the
+    link's closest point and its two end points) that can reach zero within the step
+    bound, the joint limits and the step bound ``MAX_STEP``; H0, g0: the merit's Hessian
+    and gradient without the rows' penalty terms, H0's eigenvalues lifted positive. A
+    strictly convex QP (:func:`dual_qp`). Needs the rows' buffers of the merit's last
+    evaluation with the Hessian, at x. Returns False if the QP failed.
+    """
+    n = x.shape[0]
+    count = rows[1].shape[0]
+    rlam, rmu, gval, grad, tt = rows[10], rows[11], rows[20], rows[21], rows[22]
+    mu = rmu[0]
+    h0 = h.copy()
+    g0 = g.copy()
+    for r in range(count):
+        if tt[r] <= 0.0:
+            continue
+        for a in range(n):
+            g0[a] -= tt[r] * grad[r, a]
+            for b in range(n):
+                h0[a, b] -= mu * grad[r, a] * grad[r, b]
+    los = np.empty(n)
+    his = np.empty(n)
+    for a in range(n):
+        los[a] = max(lo[a] - x[a], -MAX_STEP)
+        his[a] = min(hi[a] - x[a], MAX_STEP)
+    # Pieces that can reach zero within the step box; rows with at least one.
+    near = np.zeros(3 * count, dtype=np.bool_)
+    row_of = np.full(count, -1, dtype=np.int64)
+    used = 0
+    pieces = 0
+    for r in range(3 * count):
+        k = r % count
+        reach = gval[r] + rlam[k] / mu
+        for a in range(n):
+            reach += abs(grad[r, a]) * max(his[a], -los[a])
+        if reach > 0.0:
+            near[r] = True
+            pieces += 1
+            if row_of[k] < 0:
+                row_of[k] = used
+                used += 1
+    nv = n + used
+    m = pieces + used + 2 * n
+    hinv = np.zeros((nv, nv))
+    _lifted_inverse(h0, hinv[:n, :n])
+    for i in range(used):
+        hinv[n + i, n + i] = 1.0 / mu
+    p = np.zeros(nv)
+    p[:n] = g0
+    cons = np.zeros((m, nv))
+    bound = np.zeros(m)
+    row = 0
+    for r in range(3 * count):
+        if not near[r]:
+            continue
+        k = r % count
+        for a in range(n):
+            cons[row, a] = grad[r, a]
+        cons[row, n + row_of[k]] = -1.0
+        bound[row] = -(gval[r] + rlam[k] / mu)
+        row += 1
+    for i in range(used):
+        cons[row, n + i] = -1.0
+        row += 1
+    for a in range(n):
+        cons[row, a] = 1.0
+        bound[row] = his[a]
+        cons[row + 1, a] = -1.0
+        bound[row + 1] = -los[a]
+        row += 2
+    y = np.empty(nv)
+    if dual_qp(hinv, p, cons, bound, y, 1e-12, 500) < 0:
+        return False
+    for a in range(n):
+        s[a] = y[a]
+    return True
 
 
 # ----------------------------------------------------------------------------- Newton step
@@ -542,6 +674,142 @@ def _newton_direction(h, g, free, s):  # noqa: ANN001, ANN202
                 step[a] -= vecs[a, b] * coef[b]
     for a in range(m):
         s[idx[a]] = step[a]
+
+
+# ----------------------------------------------------------------------------- QP
+
+
+@_jit
+def _solve_spd(a, b, out):  # noqa: ANN001, ANN202
+    """Out = a^-1 b for a symmetric positive definite a (Cholesky); False if it is not."""
+    low = np.zeros(a.shape)
+    if not cholesky(a, low):
+        return False
+    cholesky_apply(low, b, out)
+    return True
+
+
+@_jit
+def dual_qp(hinv, p, c, b, x, tol, max_steps):  # noqa: ANN001, ANN202
+    """Goldfarb-Idnani: min 1/2 x^T Q x + p^T x s.t. c x <= b, with hinv = Q^-1.
+
+    Returns the number of steps, or a negative code: -2 step limit, -3 a singular active
+    set, -4 infeasible (as far as rounding tells).
+    """
+    n = p.shape[0]
+    m = c.shape[0]
+    for i in range(n):
+        s = 0.0
+        for k in range(n):
+            s -= hinv[i, k] * p[k]
+        x[i] = s
+    # hc[:, j] = Q^-1 c_j; the Gram entries c_a . Q^-1 c_b are formed on demand.
+    hc = np.empty((n, m))
+    for j in range(m):
+        for i in range(n):
+            s = 0.0
+            for k in range(n):
+                s += hinv[i, k] * c[j, k]
+            hc[i, j] = s
+    hnorm = 0.0
+    for i in range(n):
+        hnorm = max(hnorm, hinv[i, i])
+    scale = np.empty(m)
+    cnorm = np.empty(m)
+    for j in range(m):
+        s = 0.0
+        for k in range(n):
+            s += c[j, k] * c[j, k]
+        cnorm[j] = s
+        scale[j] = math.sqrt(s) if s > 0.0 else 1.0
+    active = np.empty(n + 1, dtype=np.int64)
+    is_active = np.zeros(m, dtype=np.bool_)
+    u = np.zeros(n + 1)
+    z = np.empty(n)
+    q = 0
+    steps = 0
+    while True:
+        # The most violated constraint (in distance units) enters.
+        worst, jp = tol, -1
+        for j in range(m):
+            if is_active[j]:
+                continue
+            s = -b[j]
+            for k in range(n):
+                s += c[j, k] * x[k]
+            s /= scale[j]
+            if s > worst:
+                worst, jp = s, j
+        if jp < 0:
+            return steps
+        up = 0.0
+        while True:
+            steps += 1
+            if steps > max_steps:
+                return -2
+            # With the normal n = -c_p of c_p x <= b_p: r = (N^T H N)^-1 N^T H n, the
+            # change of the active multipliers, and z = H_A n, the primal direction.
+            r = np.zeros(q)
+            if q > 0:
+                sm = np.empty((q, q))
+                rhs = np.empty(q)
+                for a in range(q):
+                    ja = active[a]
+                    s = 0.0
+                    for k in range(n):
+                        s += c[ja, k] * hc[k, jp]
+                    rhs[a] = s
+                    for bb in range(a, q):
+                        jb = active[bb]
+                        s = 0.0
+                        for k in range(n):
+                            s += c[ja, k] * hc[k, jb]
+                        sm[a, bb] = s
+                        sm[bb, a] = s
+                if not _solve_spd(sm, rhs, r):
+                    return -3
+            for i in range(n):
+                s = -hc[i, jp]
+                for a in range(q):
+                    s += hc[i, active[a]] * r[a]
+                z[i] = s
+            # Partial (dual) step: an active multiplier reaches zero first.
+            t1, kdrop = math.inf, -1
+            rmax = 0.0
+            for a in range(q):
+                rmax = max(rmax, abs(r[a]))
+            for a in range(q):
+                if r[a] > 1e-12 * rmax and u[a] / r[a] < t1:
+                    t1, kdrop = u[a] / r[a], a
+            # Full step: c_p x = b_p. z = 0 to rounding (c_p depends on the active
+            # normals): a dual step only.
+            zn = 0.0
+            for i in range(n):
+                zn -= z[i] * c[jp, i]
+            slack = b[jp]
+            for k in range(n):
+                slack -= c[jp, k] * x[k]
+            t2 = -slack / zn if zn > 1e-12 * cnorm[jp] * hnorm else math.inf
+            t = min(t1, t2)
+            if t == math.inf:
+                return -4
+            if t2 < math.inf:
+                for i in range(n):
+                    x[i] += t * z[i]
+            for a in range(q):
+                u[a] -= t * r[a]
+            up += t
+            if t == t2:
+                active[q] = jp
+                is_active[jp] = True
+                u[q] = up
+                q += 1
+                break
+            is_active[active[kdrop]] = False
+            for a in range(kdrop, q - 1):
+                active[a] = active[a + 1]
+                u[a] = u[a + 1]
+            q -= 1
 
 
 # ----------------------------------------------------------------------------- predictor
@@ -794,7 +1062,8 @@ def _projected_newton(
 ):  # noqa: ANN001, ANN202, E501
     """Projected Newton (``newton.projected_newton`` without its stall rule).
 
-    With clearance rows (mode 0) a step moves no joint more than ``MAX_STEP``: the rows'
+    With clearance rows (mode 0) the step minimises the merit's model with the rows
+    linearised (:func:`_rows_direction`), and moves no joint more than ``MAX_STEP``: the
     linearisations hold over short steps only.
 
     Returns:
@@ -828,14 +1097,15 @@ def _projected_newton(
         for a in range(n):
             binding = (x[a] <= lo[a] + eps and g[a] > 0.0) or (x[a] >= hi[a] - eps and g[a] < 0.0)
             free[a] = not binding
-        _newton_direction(h, g, free, s)
-        if mode == 0 and rows[1].shape[0] > 0:
-            top = 0.0
-            for a in range(n):
-                top = max(top, abs(s[a]))
-            if top > MAX_STEP:
+        if not (mode == 0 and rows[1].shape[0] > 0 and _rows_direction(x, lo, hi, g, h, rows, s)):
+            _newton_direction(h, g, free, s)
+            if mode == 0 and rows[1].shape[0] > 0:
+                top = 0.0
                 for a in range(n):
-                    s[a] *= MAX_STEP / top
+                    top = max(top, abs(s[a]))
+                if top > MAX_STEP:
+                    for a in range(n):
+                        s[a] *= MAX_STEP / top
         found = False
         have_h = False
         gamma = 1.0
@@ -919,9 +1189,9 @@ def _worst_error(x, model, goals, rows, work, tolerance, with_rows):  # noqa: AN
             norm += raw[k, a] * raw[k, a]
         worst = max(worst, math.sqrt(norm) / tolerance[k])
     if with_rows and rows[1].shape[0] > 0:
-        _row_values(model, rows, work)
+        _row_values(model, rows, work, False)
         gval, scale = rows[20], rows[9]
-        for r in range(gval.shape[0]):
+        for r in range(rows[1].shape[0]):
             if gval[r] > 1e-9 * scale[r]:
                 worst = max(worst, 1.0 + gval[r])
     return worst
@@ -1286,23 +1556,26 @@ def solve(
 
 
 def row_buffers(points: int, count: int, n: int) -> tuple:
-    """The kernels' buffers of the clearance rows, ``rows[12:]``.
+    """The kernels' buffers of ``count`` clearance rows, ``rows[12:]``.
 
-    The links' end points (points, 3) and their Jacobians (points, 6, n); per row m1, m2
-    (count, 3), lambda, rho (count,), normal (count, 3), feature (count,) int64, g (count,);
-    one row's gradient (n,).
+    The links' end points (points, 3) and their Jacobians (points, 6, n); for the rows and
+    their end points' rows (3 count): m1, m2 (., 3), lambda, rho (.,), normal (., 3),
+    feature (.,) int64, g (.,) and the gradients (., n); t = max(0, lambda + mu g) of the
+    rows (count,).
     """
+    rows3 = 3 * count
     return (
         np.zeros((points, 3)),
         np.zeros((points, 6, n)),
-        np.zeros((count, 3)),
-        np.zeros((count, 3)),
+        np.zeros((rows3, 3)),
+        np.zeros((rows3, 3)),
+        np.zeros(rows3),
+        np.zeros(rows3),
+        np.zeros((rows3, 3)),
+        np.zeros(rows3, dtype=np.int64),
+        np.zeros(rows3),
+        np.zeros((rows3, n)),
         np.zeros(count),
-        np.zeros(count),
-        np.zeros((count, 3)),
-        np.zeros(count, dtype=np.int64),
-        np.zeros(count),
-        np.zeros(n),
     )
 
 
@@ -1328,6 +1601,7 @@ __all__ = [
     "Chains",
     "cholesky",
     "cholesky_apply",
+    "dual_qp",
     "native_chains",
     "predict",
     "row_buffers",
