@@ -37,6 +37,12 @@ STATUS = ("kkt", "max_iterations", "no_descent")
 MAX_STEP = 0.3
 #: Initial penalty of the clearance rows (``MultiplierOptions.penalty_angular``).
 ROW_PENALTY = 10.0
+#: With clearance rows, the multipliers give up when an inner solve stalls with a hard
+#: goal farther than this many tolerances (``multipliers.GIVE_UP``).
+GIVE_UP = 500.0
+#: ``newton.STALL_WINDOW``, ``newton.STALL_DECREASE`` (with clearance rows).
+STALL_WINDOW = 10
+STALL_DECREASE = 1e-5
 
 _REVOLUTE, _PRISMATIC = 0, 1
 
@@ -703,14 +709,10 @@ def dual_qp(hinv, p, c, b, x, tol, max_steps):  # noqa: ANN001, ANN202
         for k in range(n):
             s -= hinv[i, k] * p[k]
         x[i] = s
-    # hc[:, j] = Q^-1 c_j; the Gram entries c_a . Q^-1 c_b are formed on demand.
+    # hc[:, j] = Q^-1 c_j, formed when c_j first enters (few of the m do); the Gram
+    # entries c_a . Q^-1 c_b are formed on demand.
     hc = np.empty((n, m))
-    for j in range(m):
-        for i in range(n):
-            s = 0.0
-            for k in range(n):
-                s += hinv[i, k] * c[j, k]
-            hc[i, j] = s
+    formed = np.zeros(m, dtype=np.bool_)
     hnorm = 0.0
     for i in range(n):
         hnorm = max(hnorm, hinv[i, i])
@@ -742,6 +744,13 @@ def dual_qp(hinv, p, c, b, x, tol, max_steps):  # noqa: ANN001, ANN202
                 worst, jp = s, j
         if jp < 0:
             return steps
+        if not formed[jp]:
+            for i in range(n):
+                s = 0.0
+                for k in range(n):
+                    s += hinv[i, k] * c[jp, k]
+                hc[i, jp] = s
+            formed[jp] = True
         up = 0.0
         while True:
             steps += 1
@@ -1082,6 +1091,11 @@ def _projected_newton(
     f = _merit(x, True, mode, model, goals, rows, quad, lam, mu, work, g, h)
     status = 1
     it = 0
+    # With clearance rows, newton.projected_newton's stall rule: no_descent when the merit
+    # fell by less than STALL_DECREASE (1 + |f|) over the last STALL_WINDOW iterations.
+    stall = mode == 0 and rows[1].shape[0] > 0
+    history = np.empty(STALL_WINDOW + 1)
+    history[0] = f
     while True:
         pgn = 0.0
         for a in range(n):
@@ -1153,6 +1167,12 @@ def _projected_newton(
         if moved <= 1e-12 * (1.0 + top) or gained <= 1e-15 * (1.0 + abs(f)):
             status = 0 if pgn <= 1e3 * gtol else 2
             break
+        if stall:
+            history[it % (STALL_WINDOW + 1)] = f
+            before = history[(it - STALL_WINDOW) % (STALL_WINDOW + 1)]
+            if it >= STALL_WINDOW and before - f <= STALL_DECREASE * (1.0 + abs(f)):
+                status = 2
+                break
     return x, f, status, it
 
 
@@ -1333,6 +1353,10 @@ def _multipliers(
         stalled = stalled + 1 if worst > 1.0 and worst >= 0.95 * last_worst else 0
         last_worst = worst
         if stalled >= 2:
+            break
+        if has_rows and status == 2 and (worst > GIVE_UP or (worst > 1.0 and its <= 1)):
+            # ``multipliers.GIVE_UP``: blocked by an obstacle with a hard goal far away,
+            # or no descent at all; a larger penalty only presses harder.
             break
         if worst <= 1.0 and status != 1:
             return x, f, status, True, outer, total
