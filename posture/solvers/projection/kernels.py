@@ -29,8 +29,20 @@ import pinocchio as pin
 
 from posture.humans.joints import AXES, PRISMATIC_JOINTS, REVOLUTE_JOINTS
 from posture.jit import jit as _jit
+from posture.obstacles.kernels import segment_rows
 
 STATUS = ("kkt", "max_iterations", "no_descent")
+#: Largest joint change of one Newton step with clearance rows [rad or m]
+#: (``merit.MAX_STEP``).
+MAX_STEP = 0.3
+#: Initial penalty of the clearance rows (``MultiplierOptions.penalty_angular``).
+ROW_PENALTY = 10.0
+#: With clearance rows, the multipliers give up when an inner solve stalls with a hard
+#: goal farther than this many tolerances (``multipliers.GIVE_UP``).
+GIVE_UP = 500.0
+#: ``newton.STALL_WINDOW``, ``newton.STALL_DECREASE`` (with clearance rows).
+STALL_WINDOW = 10
+STALL_DECREASE = 1e-5
 
 _REVOLUTE, _PRISMATIC = 0, 1
 
@@ -64,10 +76,16 @@ class Chains:
     ancestor: np.ndarray
 
 
-def native_chains(model: pin.Model, frame_ids: list[int]) -> Chains | None:
-    """The chains of the given frames, or None if a joint on them is not supported."""
+def native_chains(
+    model: pin.Model, frame_ids: list[int], points: tuple[tuple[int, np.ndarray], ...] = ()
+) -> Chains | None:
+    """The chains of the given frames, or None if a joint on them is not supported.
+
+    ``points``: (frame id, offset (3,) [m] in that frame) of points fixed in frames, chained
+    after the frames (the end points of clearance capsules).
+    """
     joints: set[int] = set()
-    for fid in frame_ids:
+    for fid in list(frame_ids) + [fid for fid, _ in points]:
         joints.update(list(model.supports[model.frames[fid].parentJoint])[1:])
     order = sorted(joints)  # Pinocchio numbers parents before children
     where = {j: i for i, j in enumerate(order)}
@@ -100,14 +118,19 @@ def native_chains(model: pin.Model, frame_ids: list[int]) -> Chains | None:
         rotation[i] = placement.rotation
         translation[i] = placement.translation
         q_index[i] = model.idx_qs[j]
-    k = len(frame_ids)
+    every = [(fid, None) for fid in frame_ids] + list(points)
+    k = len(every)
     frame_joint = np.zeros(k, dtype=np.int64)
     frame_offset = np.zeros((k, 3))
     ancestor = np.zeros((k, m), dtype=np.bool_)
-    for f, fid in enumerate(frame_ids):
+    for f, (fid, offset) in enumerate(every):
         frame = model.frames[fid]
+        if frame.parentJoint not in where:  # a frame of the fixed base
+            return None
         frame_joint[f] = where[frame.parentJoint]
         frame_offset[f] = frame.placement.translation
+        if offset is not None:
+            frame_offset[f] += frame.placement.rotation @ np.asarray(offset, dtype=float)
         for j in list(model.supports[frame.parentJoint])[1:]:
             ancestor[f, where[j]] = True
     return Chains(
@@ -221,12 +244,14 @@ def _add_curvature(h, jac, vx, vy, vz, scale):  # noqa: ANN001, ANN202
 
 
 @_jit
-def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: ANN001, ANN202
+def _merit(x, want_h, mode, model, goals, rows, quad, lam, mu, work, g, h):  # noqa: ANN001, ANN202
     """Merit value; gradient into g (n,) and, with want_h, the Hessian into h (n, n).
 
-    ``mode`` 0: soft goals, quadratic costs and the hard goals' augmented-Lagrangian ball
-    terms (``merit.NewtonMerit``). ``mode`` 1: the feasibility problem, hard goals as
-    unit-weight soft goals and nothing else (``merit.FeasibilityMerit`` without its 1e-9 I).
+    ``mode`` 0: soft goals, quadratic costs, the hard goals' augmented-Lagrangian ball
+    terms and the clearance rows' (``merit.NewtonMerit``). ``mode`` 1: the feasibility
+    problem, hard goals as unit-weight soft goals and nothing else
+    (``merit.FeasibilityMerit`` without its 1e-9 I). ``mode`` 2: the objective alone (soft
+    goals and costs).
     """
     parent, kind, axis, rotation, translation, var, q = model[:7]
     frame_joint, frame_offset, ancestor = model[7:10]
@@ -245,7 +270,7 @@ def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: A
         for a in range(n):
             for b in range(n):
                 h[a, b] = 0.0
-    if mode == 0:
+    if mode != 1:
         for t in range(centre.shape[0]):
             for a in range(n):
                 d = x[a] - centre[t, a]
@@ -257,6 +282,8 @@ def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: A
     for k in range(target.shape[0]):
         is_hard = hard[k]
         if mode == 1 and not is_hard:
+            continue
+        if mode == 2 and is_hard:
             continue
         if mode == 0 and not is_hard and weight[k] == 0.0:
             continue
@@ -343,7 +370,226 @@ def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: A
                     if a != b:
                         h[b, a] += e
             _add_curvature(h, jac, wx - s * px, wy - s * py, wz - s * pz, 1.0)
+    if mode == 0:
+        f += _add_rows(want_h, model, rows, work, g, h)
     return f
+
+
+@_jit
+def _row_values(model, rows, work, ends):  # noqa: ANN001, ANN202
+    """Clearance rows g = (margin - d) / tolerance into rows[20]; the largest of the P rows.
+
+    The links' end points and their Jacobians go to rows[12], rows[13] (needs the chain
+    placements of :func:`_forward` in ``work``). With ``ends`` also the 2P rows of the
+    links' end points alone (rows P.. of their m1s, 2P.. of their m2s), for the step's
+    model (:func:`_rows_direction`).
+    """
+    var, kind = model[5], model[1]
+    frame_joint, frame_offset, ancestor = model[7], model[8], model[9]
+    o_rot, o_pos, o_axis = work[0], work[1], work[2]
+    pframe, pa, pb, code, param, rot, origin, radius, margin, scale = rows[:10]
+    ppos, pjac, m1, m2, lamv, rho, normal, feature, gval = rows[12:21]
+    for i in range(pframe.shape[0]):
+        _frame_jacobian(
+            pframe[i], var, kind, frame_joint, frame_offset, ancestor, o_rot, o_pos, o_axis,
+            ppos[i], pjac[i],
+        )  # fmt: skip
+    count = pa.shape[0]
+    used = 3 * count if ends else count
+    for r in range(count):
+        for a in range(3):
+            m1[r, a] = ppos[pa[r], a]
+            m2[r, a] = ppos[pb[r], a]
+            if ends:
+                m1[count + r, a] = m2[count + r, a] = ppos[pa[r], a]
+                m1[2 * count + r, a] = m2[2 * count + r, a] = ppos[pb[r], a]
+    segment_rows(
+        code[:used], param[:used], rot[:used], origin[:used], m1[:used], m2[:used],
+        lamv[:used], rho[:used], normal[:used], feature[:used],
+    )  # fmt: skip
+    top = -math.inf
+    for r in range(used):
+        k = r % count
+        gval[r] = (margin[k] - (rho[r] - radius[k])) * scale[k]
+        if r < count:
+            top = max(top, gval[r])
+    return top
+
+
+@_jit
+def _add_rows(want_h, model, rows, work, g, h):  # noqa: ANN001, ANN202
+    r"""The clearance rows' Rockafellar terms: value; gradient into g, Hessian into h.
+
+    Row r: g_r = (margin_r - d_r) / tol_r <= 0 with d_r the capsule distance of a link to
+    a primitive; term (max(0, lambda_r + mu g_r)^2 - lambda_r^2) / (2 mu). The gradient of
+    d_r is the PSP gradient (Khatib 1986 eq. 20): n^T ((1 - l) J_m1 + l J_m2) at the
+    closest point m = (1 - l) m1 + l m2 with outward normal n; the Hessian adds
+    mu grad g grad g^T over the active rows and t_r times the kinematic curvature of the
+    closest point with l and n held (``ClearanceConstraint.curvature``). Each row's
+    gradient (rows[21], with ``want_h`` the end points' rows too) and t_r (rows[22]) are
+    kept for :func:`_rows_direction`.
+    """
+    pa, pb = rows[1], rows[2]
+    count = pa.shape[0]
+    if count == 0:
+        return 0.0
+    scale, rlam, rmu = rows[9], rows[10], rows[11]
+    pjac, lamv, normal, gval, grad, tt = rows[13], rows[16], rows[18], rows[20], rows[21], rows[22]
+    _row_values(model, rows, work, want_h)
+    mu = rmu[0]
+    n = g.shape[0]
+    f = 0.0
+    for r in range(3 * count if want_h else count):
+        k = r % count
+        lr = lamv[r]
+        nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
+        if r < count:
+            ja, jb = pjac[pa[k]], pjac[pb[k]]
+        elif r < 2 * count:
+            ja = jb = pjac[pa[k]]
+        else:
+            ja = jb = pjac[pb[k]]
+        for a in range(n):
+            da = nx * ja[0, a] + ny * ja[1, a] + nz * ja[2, a]
+            db = nx * jb[0, a] + ny * jb[1, a] + nz * jb[2, a]
+            grad[r, a] = -scale[k] * ((1.0 - lr) * da + lr * db)
+        if r >= count:
+            continue
+        t = rlam[r] + mu * gval[r]
+        tt[r] = max(t, 0.0)
+        if t <= 0.0:
+            f -= rlam[r] * rlam[r] / (2.0 * mu)
+            continue
+        f += (t * t - rlam[r] * rlam[r]) / (2.0 * mu)
+        for a in range(n):
+            g[a] += t * grad[r, a]
+        if not want_h:
+            continue
+        for a in range(n):
+            for b in range(a, n):
+                e = mu * grad[r, a] * grad[r, b]
+                h[a, b] += e
+                if a != b:
+                    h[b, a] += e
+        c = -t * scale[r]
+        _add_curvature(h, ja, nx, ny, nz, c * (1.0 - lr))
+        _add_curvature(h, jb, nx, ny, nz, c * lr)
+    return f
+
+
+@_jit
+def _lifted_inverse(h, out):  # noqa: ANN001, ANN202
+    """Inverse of h into out, its eigenvalues lifted positive where it is not PD.
+
+    ``newton.lifted_inverse``.
+    """
+    n = h.shape[0]
+    low = np.zeros((n, n))
+    if cholesky(h, low):
+        col = np.empty(n)
+        e = np.zeros(n)
+        for j in range(n):
+            e[:] = 0.0
+            e[j] = 1.0
+            cholesky_apply(low, e, col)
+            for i in range(n):
+                out[i, j] = col[i]
+        return
+    sym = 0.5 * (h + h.T)
+    vals, vecs = np.linalg.eigh(sym)
+    top = 1.0
+    for a in range(n):
+        top = max(top, abs(vals[a]))
+    floor = 1e-6 * top
+    for i in range(n):
+        for j in range(n):
+            v = 0.0
+            for a in range(n):
+                v += vecs[i, a] * vecs[j, a] / max(abs(vals[a]), floor)
+            out[i, j] = v
+
+
+@_jit
+def _rows_direction(x, lo, hi, g, h, rows, s):  # noqa: ANN001, ANN202
+    r"""The step s (n,) on the merit's model with every clearance row linearised.
+
+    ``NewtonMerit.direction``, compiled: min g0^T s + s^T H0 s / 2 + (mu / 2) sum_i z_i^2
+    with z_i >= max(0, lambda_i / mu + c_ik + a_ik^T s) over each row's pieces k (the
+    link's closest point and its two end points) that can reach zero within the step
+    bound, the joint limits and the step bound ``MAX_STEP``; H0, g0: the merit's Hessian
+    and gradient without the rows' penalty terms, H0's eigenvalues lifted positive. A
+    strictly convex QP (:func:`dual_qp`). Needs the rows' buffers of the merit's last
+    evaluation with the Hessian, at x. Returns False if the QP failed.
+    """
+    n = x.shape[0]
+    count = rows[1].shape[0]
+    rlam, rmu, gval, grad, tt = rows[10], rows[11], rows[20], rows[21], rows[22]
+    mu = rmu[0]
+    h0 = h.copy()
+    g0 = g.copy()
+    for r in range(count):
+        if tt[r] <= 0.0:
+            continue
+        for a in range(n):
+            g0[a] -= tt[r] * grad[r, a]
+            for b in range(n):
+                h0[a, b] -= mu * grad[r, a] * grad[r, b]
+    los = np.empty(n)
+    his = np.empty(n)
+    for a in range(n):
+        los[a] = max(lo[a] - x[a], -MAX_STEP)
+        his[a] = min(hi[a] - x[a], MAX_STEP)
+    # Pieces that can reach zero within the step box; rows with at least one.
+    near = np.zeros(3 * count, dtype=np.bool_)
+    row_of = np.full(count, -1, dtype=np.int64)
+    used = 0
+    pieces = 0
+    for r in range(3 * count):
+        k = r % count
+        reach = gval[r] + rlam[k] / mu
+        for a in range(n):
+            reach += abs(grad[r, a]) * max(his[a], -los[a])
+        if reach > 0.0:
+            near[r] = True
+            pieces += 1
+            if row_of[k] < 0:
+                row_of[k] = used
+                used += 1
+    nv = n + used
+    m = pieces + used + 2 * n
+    hinv = np.zeros((nv, nv))
+    _lifted_inverse(h0, hinv[:n, :n])
+    for i in range(used):
+        hinv[n + i, n + i] = 1.0 / mu
+    p = np.zeros(nv)
+    p[:n] = g0
+    cons = np.zeros((m, nv))
+    bound = np.zeros(m)
+    row = 0
+    for r in range(3 * count):
+        if not near[r]:
+            continue
+        k = r % count
+        for a in range(n):
+            cons[row, a] = grad[r, a]
+        cons[row, n + row_of[k]] = -1.0
+        bound[row] = -(gval[r] + rlam[k] / mu)
+        row += 1
+    for i in range(used):
+        cons[row, n + i] = -1.0
+        row += 1
+    for a in range(n):
+        cons[row, a] = 1.0
+        bound[row] = his[a]
+        cons[row + 1, a] = -1.0
+        bound[row + 1] = -los[a]
+        row += 2
+    y = np.empty(nv)
+    if dual_qp(hinv, p, cons, bound, y, 1e-12, 500) < 0:
+        return False
+    for a in range(n):
+        s[a] = y[a]
+    return True
 
 
 # ----------------------------------------------------------------------------- Newton step
@@ -434,6 +680,145 @@ def _newton_direction(h, g, free, s):  # noqa: ANN001, ANN202
                 step[a] -= vecs[a, b] * coef[b]
     for a in range(m):
         s[idx[a]] = step[a]
+
+
+# ----------------------------------------------------------------------------- QP
+
+
+@_jit
+def _solve_spd(a, b, out):  # noqa: ANN001, ANN202
+    """Out = a^-1 b for a symmetric positive definite a (Cholesky); False if it is not."""
+    low = np.zeros(a.shape)
+    if not cholesky(a, low):
+        return False
+    cholesky_apply(low, b, out)
+    return True
+
+
+@_jit
+def dual_qp(hinv, p, c, b, x, tol, max_steps):  # noqa: ANN001, ANN202
+    """Goldfarb-Idnani: min 1/2 x^T Q x + p^T x s.t. c x <= b, with hinv = Q^-1.
+
+    Returns the number of steps, or a negative code: -2 step limit, -3 a singular active
+    set, -4 infeasible (as far as rounding tells).
+    """
+    n = p.shape[0]
+    m = c.shape[0]
+    for i in range(n):
+        s = 0.0
+        for k in range(n):
+            s -= hinv[i, k] * p[k]
+        x[i] = s
+    # hc[:, j] = Q^-1 c_j, formed when c_j first enters (few of the m do); the Gram
+    # entries c_a . Q^-1 c_b are formed on demand.
+    hc = np.empty((n, m))
+    formed = np.zeros(m, dtype=np.bool_)
+    hnorm = 0.0
+    for i in range(n):
+        hnorm = max(hnorm, hinv[i, i])
+    scale = np.empty(m)
+    cnorm = np.empty(m)
+    for j in range(m):
+        s = 0.0
+        for k in range(n):
+            s += c[j, k] * c[j, k]
+        cnorm[j] = s
+        scale[j] = math.sqrt(s) if s > 0.0 else 1.0
+    active = np.empty(n + 1, dtype=np.int64)
+    is_active = np.zeros(m, dtype=np.bool_)
+    u = np.zeros(n + 1)
+    z = np.empty(n)
+    q = 0
+    steps = 0
+    while True:
+        # The most violated constraint (in distance units) enters.
+        worst, jp = tol, -1
+        for j in range(m):
+            if is_active[j]:
+                continue
+            s = -b[j]
+            for k in range(n):
+                s += c[j, k] * x[k]
+            s /= scale[j]
+            if s > worst:
+                worst, jp = s, j
+        if jp < 0:
+            return steps
+        if not formed[jp]:
+            for i in range(n):
+                s = 0.0
+                for k in range(n):
+                    s += hinv[i, k] * c[jp, k]
+                hc[i, jp] = s
+            formed[jp] = True
+        up = 0.0
+        while True:
+            steps += 1
+            if steps > max_steps:
+                return -2
+            # With the normal n = -c_p of c_p x <= b_p: r = (N^T H N)^-1 N^T H n, the
+            # change of the active multipliers, and z = H_A n, the primal direction.
+            r = np.zeros(q)
+            if q > 0:
+                sm = np.empty((q, q))
+                rhs = np.empty(q)
+                for a in range(q):
+                    ja = active[a]
+                    s = 0.0
+                    for k in range(n):
+                        s += c[ja, k] * hc[k, jp]
+                    rhs[a] = s
+                    for bb in range(a, q):
+                        jb = active[bb]
+                        s = 0.0
+                        for k in range(n):
+                            s += c[ja, k] * hc[k, jb]
+                        sm[a, bb] = s
+                        sm[bb, a] = s
+                if not _solve_spd(sm, rhs, r):
+                    return -3
+            for i in range(n):
+                s = -hc[i, jp]
+                for a in range(q):
+                    s += hc[i, active[a]] * r[a]
+                z[i] = s
+            # Partial (dual) step: an active multiplier reaches zero first.
+            t1, kdrop = math.inf, -1
+            rmax = 0.0
+            for a in range(q):
+                rmax = max(rmax, abs(r[a]))
+            for a in range(q):
+                if r[a] > 1e-12 * rmax and u[a] / r[a] < t1:
+                    t1, kdrop = u[a] / r[a], a
+            # Full step: c_p x = b_p. z = 0 to rounding (c_p depends on the active
+            # normals): a dual step only.
+            zn = 0.0
+            for i in range(n):
+                zn -= z[i] * c[jp, i]
+            slack = b[jp]
+            for k in range(n):
+                slack -= c[jp, k] * x[k]
+            t2 = -slack / zn if zn > 1e-12 * cnorm[jp] * hnorm else math.inf
+            t = min(t1, t2)
+            if t == math.inf:
+                return -4
+            if t2 < math.inf:
+                for i in range(n):
+                    x[i] += t * z[i]
+            for a in range(q):
+                u[a] -= t * r[a]
+            up += t
+            if t == t2:
+                active[q] = jp
+                is_active[jp] = True
+                u[q] = up
+                q += 1
+                break
+            is_active[active[kdrop]] = False
+            for a in range(kdrop, q - 1):
+                active[a] = active[a + 1]
+                u[a] = u[a + 1]
+            q -= 1
 
 
 # ----------------------------------------------------------------------------- predictor
@@ -682,9 +1067,13 @@ def _count_hard(hard):  # noqa: ANN001, ANN202
 
 @_jit
 def _projected_newton(
-    x0, lo, hi, max_iterations, gtol, delta1, mode, model, goals, quad, lam, mu, work, counter
+    x0, lo, hi, max_iterations, gtol, delta1, mode, model, goals, rows, quad, lam, mu, work, counter
 ):  # noqa: ANN001, ANN202, E501
-    """Projected Newton (``newton.projected_newton`` without its stall rule and step bound).
+    """Projected Newton (``newton.projected_newton`` without its stall rule).
+
+    With clearance rows (mode 0) the step minimises the merit's model with the rows
+    linearised (:func:`_rows_direction`), and moves no joint more than ``MAX_STEP``: the
+    linearisations hold over short steps only.
 
     Returns:
         (x, f, status, iterations); the merit evaluations are added to counter[0].
@@ -699,9 +1088,14 @@ def _projected_newton(
     xt = np.empty(n)
     free = np.empty(n, dtype=np.bool_)
     counter[0] += 1
-    f = _merit(x, True, mode, model, goals, quad, lam, mu, work, g, h)
+    f = _merit(x, True, mode, model, goals, rows, quad, lam, mu, work, g, h)
     status = 1
     it = 0
+    # With clearance rows, newton.projected_newton's stall rule: no_descent when the merit
+    # fell by less than STALL_DECREASE (1 + |f|) over the last STALL_WINDOW iterations.
+    stall = mode == 0 and rows[1].shape[0] > 0
+    history = np.empty(STALL_WINDOW + 1)
+    history[0] = f
     while True:
         pgn = 0.0
         for a in range(n):
@@ -717,7 +1111,15 @@ def _projected_newton(
         for a in range(n):
             binding = (x[a] <= lo[a] + eps and g[a] > 0.0) or (x[a] >= hi[a] - eps and g[a] < 0.0)
             free[a] = not binding
-        _newton_direction(h, g, free, s)
+        if not (mode == 0 and rows[1].shape[0] > 0 and _rows_direction(x, lo, hi, g, h, rows, s)):
+            _newton_direction(h, g, free, s)
+            if mode == 0 and rows[1].shape[0] > 0:
+                top = 0.0
+                for a in range(n):
+                    top = max(top, abs(s[a]))
+                if top > MAX_STEP:
+                    for a in range(n):
+                        s[a] *= MAX_STEP / top
         found = False
         have_h = False
         gamma = 1.0
@@ -731,7 +1133,7 @@ def _projected_newton(
                 xt[a] = min(max(x[a] + gamma * s[a], lo[a]), hi[a])
                 decrease += g[a] * (xt[a] - x[a])
             counter[0] += 1
-            ft = _merit(xt, trial == 0, mode, model, goals, quad, lam, mu, work, gt, ht)
+            ft = _merit(xt, trial == 0, mode, model, goals, rows, quad, lam, mu, work, gt, ht)
             if decrease < 0.0 and ft <= f + delta1 * decrease:
                 found = True
                 have_h = trial == 0
@@ -761,16 +1163,26 @@ def _projected_newton(
                     h[a, b] = ht[a, b]
         else:
             counter[0] += 1
-            f = _merit(x, True, mode, model, goals, quad, lam, mu, work, g, h)
+            f = _merit(x, True, mode, model, goals, rows, quad, lam, mu, work, g, h)
         if moved <= 1e-12 * (1.0 + top) or gained <= 1e-15 * (1.0 + abs(f)):
             status = 0 if pgn <= 1e3 * gtol else 2
             break
+        if stall:
+            history[it % (STALL_WINDOW + 1)] = f
+            before = history[(it - STALL_WINDOW) % (STALL_WINDOW + 1)]
+            if it >= STALL_WINDOW and before - f <= STALL_DECREASE * (1.0 + abs(f)):
+                status = 2
+                break
     return x, f, status, it
 
 
 @_jit
-def _worst_error(x, model, goals, work, tolerance):  # noqa: ANN001, ANN202
-    """Largest |r_k| / tol_k over the hard goals at x; residuals into work[6] (k, 3)."""
+def _worst_error(x, model, goals, rows, work, tolerance, with_rows):  # noqa: ANN001, ANN202
+    """Largest |r_k| / tol_k over the hard goals at x; residuals into work[6] (k, 3).
+
+    ``with_rows``: a clearance row closer than its margin (by more than 1e-9 m) counts as
+    1 + g (``NewtonMerit.violations``); its values are left in rows[20].
+    """
     parent, kind, axis, rotation, translation, var, q = model[:7]
     frame_joint, frame_offset = model[7], model[8]
     target, _, hard = goals[0], goals[1], goals[2]
@@ -796,11 +1208,17 @@ def _worst_error(x, model, goals, work, tolerance):  # noqa: ANN001, ANN202
             raw[k, a] = p - target[k, a]
             norm += raw[k, a] * raw[k, a]
         worst = max(worst, math.sqrt(norm) / tolerance[k])
+    if with_rows and rows[1].shape[0] > 0:
+        _row_values(model, rows, work, False)
+        gval, scale = rows[20], rows[9]
+        for r in range(rows[1].shape[0]):
+            if gval[r] > 1e-9 * scale[r]:
+                worst = max(worst, 1.0 + gval[r])
     return worst
 
 
 @_jit
-def _estimate_multipliers(x, lo, hi, model, goals, quad, work, lam):  # noqa: ANN001, ANN202
+def _estimate_multipliers(x, lo, hi, model, goals, rows, quad, work, lam):  # noqa: ANN001, ANN202
     """Least-squares multipliers of the hard goals at x: min |Z^T (grad f + J^T lam)|.
 
     ``f`` is the objective without the hard goals (soft goals and costs), J stacks the hard
@@ -816,8 +1234,8 @@ def _estimate_multipliers(x, lo, hi, model, goals, quad, work, lam):  # noqa: AN
     zero = np.zeros_like(lam)
     g = np.empty(n)
     h = np.empty((1, 1))
-    _merit(x, False, 0, model, goals, quad, zero, 0.0, work, g, h)  # leaves the FK in work
-    rows = np.zeros((3 * hard.shape[0], n))
+    _merit(x, False, 0, model, goals, rows, quad, zero, 0.0, work, g, h)  # leaves the FK in work
+    jrows = np.zeros((3 * hard.shape[0], n))
     count = 0
     for k in range(hard.shape[0]):
         if not hard[k]:
@@ -828,16 +1246,16 @@ def _estimate_multipliers(x, lo, hi, model, goals, quad, work, lam):  # noqa: AN
         for a in range(3):
             for v in range(n):
                 held = (x[v] <= lo[v] and g[v] > 0.0) or (x[v] >= hi[v] and g[v] < 0.0)
-                rows[count + a, v] = 0.0 if held else jac[a, v]
+                jrows[count + a, v] = 0.0 if held else jac[a, v]
         count += 3
     normal = np.zeros((count, count))
     rhs = np.zeros(count)
     for a in range(count):
         for v in range(n):
-            rhs[a] += rows[a, v] * g[v]
+            rhs[a] += jrows[a, v] * g[v]
         for b in range(count):
             for v in range(n):
-                normal[a, b] += rows[a, v] * rows[b, v]
+                normal[a, b] += jrows[a, v] * jrows[b, v]
         normal[a, a] += 1e-12
     sol = np.empty(count)
     if not _cholesky_solve(normal, rhs, sol):
@@ -862,6 +1280,7 @@ def _multipliers(
     max_outer,
     model,
     goals,
+    rows,
     quad,
     tolerance,
     lam,
@@ -871,6 +1290,10 @@ def _multipliers(
     estimate,
 ):  # noqa: ANN001, ANN202, E501
     """The method of multipliers with the Newton schedule (``multipliers.method_of_multipliers``).
+
+    Clearance rows (Rockafellar's form) start from zero multipliers and ``ROW_PENALTY``;
+    their multipliers rows[10] and penalty rows[11] are updated as the angular rows of
+    ``multipliers._update_multipliers``.
 
     Returns:
         (x, f, status, feasible, outer, iterations).
@@ -890,14 +1313,20 @@ def _multipliers(
     best_status = 1
     outer = 0
     tol = max(gtol, loose)
-    if estimate > 0.0 and _worst_error(x, model, goals, work, tolerance) <= estimate:
-        _estimate_multipliers(x, lo, hi, model, goals, quad, work, lam)
+    rlam, rmu, gval = rows[10], rows[11], rows[20]
+    has_rows = rlam.shape[0] > 0
+    rlam[:] = 0.0
+    rmu[0] = ROW_PENALTY
+    prev_rows = math.inf
+    if estimate > 0.0 and _worst_error(x, model, goals, rows, work, tolerance, True) <= estimate:
+        _estimate_multipliers(x, lo, hi, model, goals, rows, quad, work, lam)
     for outer in range(1, max_outer + 1):
         x, f, status, its = _projected_newton(
-            x, lo, hi, max_iterations, tol, 1e-4, 0, model, goals, quad, lam, mu, work, counter
-        )
+            x, lo, hi, max_iterations, tol, 1e-4, 0, model, goals, rows, quad, lam, mu, work,
+            counter,
+        )  # fmt: skip
         total += its
-        worst = _worst_error(x, model, goals, work, tolerance)
+        worst = _worst_error(x, model, goals, rows, work, tolerance, True)
         if worst <= 1.0 and status != 1 and tol > gtol:
             x, f, status, its = _projected_newton(
                 x,
@@ -909,6 +1338,7 @@ def _multipliers(
                 0,
                 model,
                 goals,
+                rows,
                 quad,
                 lam,
                 mu,
@@ -916,13 +1346,17 @@ def _multipliers(
                 counter,
             )
             total += its
-            worst = _worst_error(x, model, goals, work, tolerance)
+            worst = _worst_error(x, model, goals, rows, work, tolerance, True)
         tol = max(gtol, 0.1 * tol)
         if worst < best_worst:
             best_worst, best_x, best_f, best_status = worst, x.copy(), f, status
         stalled = stalled + 1 if worst > 1.0 and worst >= 0.95 * last_worst else 0
         last_worst = worst
         if stalled >= 2:
+            break
+        if has_rows and status == 2 and (worst > GIVE_UP or (worst > 1.0 and its <= 1)):
+            # ``multipliers.GIVE_UP``: blocked by an obstacle with a hard goal far away,
+            # or no descent at all; a larger penalty only presses harder.
             break
         if worst <= 1.0 and status != 1:
             return x, f, status, True, outer, total
@@ -941,7 +1375,16 @@ def _multipliers(
         if norm > 0.25 * prev:
             mu *= 10.0
         prev = norm
-        if mu > 1e12:
+        if has_rows:
+            # gval holds the rows at x (_worst_error above).
+            top = 0.0
+            for r in range(rlam.shape[0]):
+                rlam[r] = max(0.0, rlam[r] + rmu[0] * gval[r])
+                top = max(top, gval[r])
+            if top > 0.25 * prev_rows:
+                rmu[0] *= 10.0
+            prev_rows = top
+        if mu > 1e12 or rmu[0] > 1e12:
             break
     return best_x, best_f, best_status, best_worst <= 1.0, outer, total
 
@@ -957,6 +1400,7 @@ def _predicted(
     max_outer,
     model,
     goals,
+    rows,
     quad,
     tolerance,
     lam,
@@ -996,8 +1440,8 @@ def _predicted(
     # once more if the multipliers turned (the shift is first-order).
     for round_ in range(3):
         x, _, s2, ok, o, t = _multipliers(
-            x, lo, hi, inner, gtol, penalty, max_outer, model, aims, quad, tight, lam, work,
-            counter, loose, np.inf,
+            x, lo, hi, inner, gtol, penalty, max_outer, model, aims, rows, quad, tight, lam,
+            work, counter, loose, np.inf,
         )  # fmt: skip
         its += t
         outer += o
@@ -1005,7 +1449,7 @@ def _predicted(
             return x, 0.0, s2, False, outer, its
         if round_ == 2:
             break
-        _estimate_multipliers(x, lo, hi, model, aims, quad, work, lam)
+        _estimate_multipliers(x, lo, hi, model, aims, rows, quad, work, lam)
         change = 0.0
         for k in range(n_goals):
             norm = math.sqrt(lam[k, 0] ** 2 + lam[k, 1] ** 2 + lam[k, 2] ** 2)
@@ -1016,12 +1460,12 @@ def _predicted(
                     moved[k, a] = aim
         if round_ > 0 and change <= 1e-3:
             break
-    if _worst_error(x, model, goals, work, tolerance) > 1.0:
+    if _worst_error(x, model, goals, rows, work, tolerance, False) > 1.0:
         return x, 0.0, s2, False, outer, its
     # The merit of the raw task at x (reported as the final value).
     g = np.empty(x0.shape[0])
     h = np.empty((1, 1))
-    f = _merit(x, False, 0, model, goals, quad, np.zeros_like(lam), 0.0, work, g, h)
+    f = _merit(x, False, 2, model, goals, rows, quad, lam, 0.0, work, g, h)
     return x, f, s2, True, outer, its
 
 
@@ -1046,14 +1490,21 @@ def solve(
     feasibility_first,
     model,
     goals,
+    rows,
     quad,
     tolerance,
     work,
     loose,
     estimate,
     predictor,
+    explore,
 ):  # noqa: ANN001, ANN201, E501
     """A fused task solved (``multipliers.solve_fused``); with ``predictor``, _predicted first.
+
+    With clearance rows there is no predictor (it knows equalities only), and with
+    ``explore`` both attempts run, from x0 and feasibility first, and the better one is
+    kept (``strategies._run_newton``): from far away the clearances make the penalty path
+    end in another basin than the one next to the goal.
 
     Returns:
         (x, f, status, feasible, outer, iterations, evaluations).
@@ -1063,92 +1514,93 @@ def solve(
     n_goals = hard.shape[0]
     lam = np.zeros((n_goals, 3))
     inner = min(max_iterations, 100)
+    has_rows = rows[1].shape[0] > 0
     any_hard = False
     for k in range(n_goals):
         any_hard = any_hard or hard[k]
-    if not any_hard:
+    if not any_hard and not has_rows:
         x, f, status, its = _projected_newton(
-            x0, lo, hi, max_iterations, gtol, 1e-4, 0, model, goals, quad, lam, 0.0, work, counter
-        )
+            x0, lo, hi, max_iterations, gtol, 1e-4, 0, model, goals, rows, quad, lam, 0.0, work,
+            counter,
+        )  # fmt: skip
         return x, f, status, True, 0, its, counter[0]
     total = 0
     outer = 0
-    if predictor and not feasibility_first:
+    if predictor and not feasibility_first and not has_rows:
         out = _predicted(
-            x0,
-            lo,
-            hi,
-            inner,
-            gtol,
-            penalty,
-            max_outer,
-            model,
-            goals,
-            quad,
-            tolerance,
-            lam,
-            work,
-            counter,
-            loose,
-        )
+            x0, lo, hi, inner, gtol, penalty, max_outer, model, goals, rows, quad, tolerance,
+            lam, work, counter, loose,
+        )  # fmt: skip
         total += out[5]
         if out[3]:
             return out[0], out[1], out[2], True, out[4], total, counter[0]
         lam[:] = 0.0
-    if not feasibility_first:
+    first = False
+    x1, f1, s1 = x0, 0.0, 1
+    if not feasibility_first or not any_hard:
         x1, f1, s1, first, outer, t1 = _multipliers(
-            x0,
-            lo,
-            hi,
-            inner,
-            gtol,
-            penalty,
-            max_outer,
-            model,
-            goals,
-            quad,
-            tolerance,
-            lam,
-            work,
-            counter,
-            loose,
-            estimate,
-        )
+            x0, lo, hi, inner, gtol, penalty, max_outer, model, goals, rows, quad, tolerance,
+            lam, work, counter, loose, estimate,
+        )  # fmt: skip
         total += t1
-        if first:
+        if first and not (has_rows and explore and any_hard):
             return x1, f1, s1, True, outer, total, counter[0]
+        if not any_hard:
+            return x1, f1, s1, first, outer, total, counter[0]
     # Feasibility first (CONS-DOT).
     xr, fr, sr, itr = _projected_newton(
-        x0, lo, hi, inner, 1e-12, 1e-4, 1, model, goals, quad, lam, 0.0, work, counter
+        x0, lo, hi, inner, 1e-12, 1e-4, 1, model, goals, rows, quad, lam, 0.0, work, counter
     )
     total += itr
-    if _worst_error(xr, model, goals, work, tolerance) > 1.0:
+    if _worst_error(xr, model, goals, rows, work, tolerance, False) > 1.0:
+        if first:
+            return x1, f1, s1, True, outer, total, counter[0]
         # Out of reach from here: the closest posture is the best compromise.
         g = np.empty(x0.shape[0])
         h = np.empty((1, 1))
-        f = _merit(xr, False, 0, model, goals, quad, lam, penalty, work, g, h)
+        f = _merit(xr, False, 0, model, goals, rows, quad, lam, penalty, work, g, h)
         return xr, f, sr, False, outer, total, counter[0]
     lam[:] = 0.0
     x2, f2, s2, second, outer2, total2 = _multipliers(
-        xr,
-        lo,
-        hi,
-        inner,
-        gtol,
-        penalty,
-        max_outer,
-        model,
-        goals,
-        quad,
-        tolerance,
-        lam,
-        work,
-        counter,
-        loose,
-        0.0,
-    )
+        xr, lo, hi, inner, gtol, penalty, max_outer, model, goals, rows, quad, tolerance, lam,
+        work, counter, loose, 0.0,
+    )  # fmt: skip
     total += total2
+    if first and second:
+        # Both feasible: the lower objective.
+        g = np.empty(x0.shape[0])
+        h = np.empty((1, 1))
+        o1 = _merit(x1, False, 2, model, goals, rows, quad, lam, 0.0, work, g, h)
+        o2 = _merit(x2, False, 2, model, goals, rows, quad, lam, 0.0, work, g, h)
+        if o1 <= o2:
+            return x1, f1, s1, True, outer + outer2, total, counter[0]
+    elif first:
+        return x1, f1, s1, True, outer + outer2, total, counter[0]
     return x2, f2, s2, second, outer + outer2, total, counter[0]
+
+
+def row_buffers(points: int, count: int, n: int) -> tuple:
+    """The kernels' buffers of ``count`` clearance rows, ``rows[12:]``.
+
+    The links' end points (points, 3) and their Jacobians (points, 6, n); for the rows and
+    their end points' rows (3 count): m1, m2 (., 3), lambda, rho (.,), normal (., 3),
+    feature (.,) int64, g (.,) and the gradients (., n); t = max(0, lambda + mu g) of the
+    rows (count,).
+    """
+    rows3 = 3 * count
+    return (
+        np.zeros((points, 3)),
+        np.zeros((points, 6, n)),
+        np.zeros((rows3, 3)),
+        np.zeros((rows3, 3)),
+        np.zeros(rows3),
+        np.zeros(rows3),
+        np.zeros((rows3, 3)),
+        np.zeros(rows3, dtype=np.int64),
+        np.zeros(rows3),
+        np.zeros((rows3, n)),
+        np.zeros(count),
+    )
 
 
 def work_buffers(m: int, n: int, k: int) -> tuple:
@@ -1173,8 +1625,10 @@ __all__ = [
     "Chains",
     "cholesky",
     "cholesky_apply",
+    "dual_qp",
     "native_chains",
     "predict",
+    "row_buffers",
     "solve",
     "work_buffers",
 ]
