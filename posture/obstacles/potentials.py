@@ -41,7 +41,7 @@ from posture.obstacles.compound import Obstacle
 from posture.obstacles.layout import clearance_structure
 from posture.obstacles.links import Link, LinkDistance, LinkSet
 from posture.obstacles.pairs import LinkPairs, PairDistances
-from posture.terms.compiled import SegmentClearances
+from posture.terms.compiled import SegmentClearances, SegmentPotentials
 
 
 def firas(rho: float, rho_0: float, eta: float, rho_min: float = 0.0) -> tuple[float, float]:
@@ -196,6 +196,26 @@ class ObstaclePotential(CostTerm):
         table = LinkPairs(link_set, self.obstacles, protected)  # type: ignore[arg-type]
         object.__setattr__(bound, "_table", table)
         return bound
+
+    def compiled_form(self) -> SegmentPotentials | None:
+        """The potential as :class:`~posture.terms.SegmentPotentials` for the fused kernels.
+
+        None when a row's primitive has no kernel (cylinders, cones, envelopes) or an
+        obstacle moves.
+        """
+        table, link_set = self._table, self._links
+        if table is None or link_set is None:
+            return None
+        rows = [self.obstacles[o] for o, _, _ in table.rows]  # type: ignore[index]
+        geometry = _segment_rows(table, link_set, self.obstacles, self.time, np.ones(len(rows)))
+        if geometry is None:
+            return None
+        return SegmentPotentials(
+            clearances=geometry,
+            rho_0=np.array([o.rho_0 for o in rows]),
+            eta=np.array([o.eta for o in rows]),
+            rho_min=self.rho_min,
+        )
 
     def at_time(self, t: float) -> ObstaclePotential:
         """A copy (still bound) that places moving obstacles at time ``t`` [s]."""
@@ -360,29 +380,10 @@ class ClearanceConstraint:
         None when a row's primitive has no kernel (cylinders, cones, envelopes) or an
         obstacle moves.
         """
-        pairs, link_set = self._pairs, self._links
-        if pairs is None or link_set is None:
+        if self._pairs is None or self._links is None:
             raise PostureError("bind the clearance constraint first")
-        if pairs.fast.size != len(pairs.rows) or any(o.moving for o in self.obstacles):
-            return None
-        frames, offsets = [], []
-        for i in pairs.links:
-            link = link_set.links[i]
-            frames += [link.start, link.end]
-            offsets += [link.start_offset, link.end_offset]
-        rotation, origin = pairs.placements(self.time)
-        return SegmentClearances(
-            frames=tuple(frames),
-            offsets=np.array(offsets).reshape(-1, 3),
-            start=2 * pairs.link_row,
-            end=2 * pairs.link_row + 1,
-            code=pairs.codes,
-            parameters=pairs.parameters,
-            rotation=rotation,
-            origin=origin,
-            radius=pairs.radii,
-            margin=self._margins,
-            tolerance=1.0 / self._scales,
+        return _segment_rows(
+            self._pairs, self._links, self.obstacles, self.time, 1.0 / self._scales
         )
 
     def at_time(self, t: float) -> ClearanceConstraint:
@@ -484,6 +485,37 @@ class ClearanceConstraint:
     def satisfied(self, kin: Kinematics, slack: float = 1e-9) -> bool:
         """Whether every protected link keeps its margin (to ``slack`` [m])."""
         return bool(np.all(self.distances(kin) >= self._margins - slack))
+
+
+def _segment_rows(
+    pairs: LinkPairs,
+    link_set: LinkSet,
+    obstacles: Sequence[Obstacle],
+    time: float,
+    tolerance: np.ndarray,
+) -> SegmentClearances | None:
+    """The compiled rows of a pair table, or None (a primitive without a kernel, motion)."""
+    if pairs.fast.size != len(pairs.rows) or any(o.moving for o in obstacles):
+        return None
+    frames, offsets = [], []
+    for i in pairs.links:
+        link = link_set.links[i]
+        frames += [link.start, link.end]
+        offsets += [link.start_offset, link.end_offset]
+    rotation, origin = pairs.placements(time)
+    return SegmentClearances(
+        frames=tuple(frames),
+        offsets=np.array(offsets).reshape(-1, 3),
+        start=2 * pairs.link_row,
+        end=2 * pairs.link_row + 1,
+        code=pairs.codes,
+        parameters=pairs.parameters,
+        rotation=rotation,
+        origin=origin,
+        radius=pairs.radii,
+        margin=np.array([obstacles[o].margin for o, _, _ in pairs.rows]),
+        tolerance=tolerance,
+    )
 
 
 def _copy(obj: Any) -> Any:

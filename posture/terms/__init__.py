@@ -9,7 +9,12 @@ handles and the contract tests. See ``docs/extending.md``.
 """
 
 from posture.terms.base import Handle, Term
-from posture.terms.compiled import FramePoint, JointQuadratic, SegmentClearances
+from posture.terms.compiled import (
+    FramePoint,
+    JointQuadratic,
+    SegmentClearances,
+    SegmentPotentials,
+)
 from posture.terms.registry import (
     cost_class,
     cost_kinds,
@@ -23,6 +28,7 @@ __all__ = [
     "Handle",
     "JointQuadratic",
     "SegmentClearances",
+    "SegmentPotentials",
     "Term",
     "cost_class",
     "cost_kinds",

@@ -104,3 +104,32 @@ class SegmentClearances:
         for name, shape in shapes.items():
             value = np.asarray(getattr(self, name), dtype=float).reshape(shape)
             object.__setattr__(self, name, np.ascontiguousarray(value))
+
+
+@dataclass(frozen=True)
+class SegmentPotentials:
+    """FIRAS potentials between capsules on the body and placed primitives, P rows.
+
+    Row r adds U(rho_r) (Khatib 1986 eq. 17, with the Taylor continuation below
+    ``rho_min``: :func:`posture.obstacles.potentials.firas`) of rho_r = d_r - margin_r, the
+    capsule distance of the segment ``start[r]`` ``end[r]`` beyond the margin; unweighted
+    (the solver multiplies by the term's weight). The geometry fields are those of
+    :class:`SegmentClearances`.
+
+    Attributes:
+        clearances: The rows' geometry (its ``tolerance`` is unused).
+        rho_0: Influence distance of each row [m], (P,).
+        eta: Gain of each row, (P,).
+        rho_min: Distance below which U continues quadratically [m] (0: a pure barrier).
+    """
+
+    clearances: SegmentClearances
+    rho_0: np.ndarray
+    eta: np.ndarray
+    rho_min: float
+
+    def __post_init__(self) -> None:
+        for name in ("rho_0", "eta"):
+            value = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            object.__setattr__(self, name, np.ascontiguousarray(value))
+        object.__setattr__(self, "rho_min", float(self.rho_min))

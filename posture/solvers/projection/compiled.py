@@ -20,7 +20,7 @@ from posture.solvers.projection import kernels
 from posture.solvers.projection.merit import EXACT_WITHIN
 from posture.solvers.state import STRUCTURES, thread_buffers
 from posture.task import Task
-from posture.terms import FramePoint, JointQuadratic, SegmentClearances
+from posture.terms import FramePoint, JointQuadratic, SegmentClearances, SegmentPotentials
 
 
 def _fused_goal(goal: Goal) -> tuple[str, np.ndarray] | None:
@@ -61,6 +61,7 @@ class CompiledTask:
         tolerance: Tolerance of each hard goal [m].
         exact_within: Exact ball Hessian within this distance of each hard target [m].
         clearances: The hard obstacles' rows, or None.
+        potentials: The soft obstacles' potential rows with the weight of their term.
         evaluations: Merit evaluations of the solves of this copy.
     """
 
@@ -71,6 +72,7 @@ class CompiledTask:
         chains: kernels.Chains,
         shrink: float = 0.9,
         clearances: SegmentClearances | None = None,
+        potentials: tuple[tuple[SegmentPotentials, float], ...] = (),
     ):
         human = task.human
         self.idx = task.active
@@ -81,7 +83,7 @@ class CompiledTask:
         # Quadratic joint costs: f = sum_i w_i(d_i) d_i^2 with d = x - c.
         self.quad: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         for term in task.bound_costs:
-            if not term.weight:
+            if not term.weight or isinstance(term.compiled_form(), SegmentPotentials):
                 continue
             centre, below, above = _fused_cost(term)  # compile_task checked every term
             self.quad.append((centre[idx], term.weight * below[idx], term.weight * above[idx]))
@@ -97,6 +99,7 @@ class CompiledTask:
         self.tolerance = [g.tolerance for g in task.hard_goals]
         self.exact_within = [EXACT_WITHIN * g.tolerance for g in task.hard_goals]
         self.clearances = clearances
+        self.potentials = potentials
         self.evaluations = 0
         self._chains = chains
         where = {int(qi): i for i, qi in enumerate(chains.q_index)}
@@ -150,13 +153,13 @@ class CompiledTask:
             chains.ancestor,
         )
         target = np.array([t for _, t, _ in self.soft] + [t for _, t in self.hard])
-        weight, hard, radius, exact, tolerance, quad, rows = self._static_arrays
+        weight, hard, radius, exact, tolerance, quad, (rows, extra) = self._static_arrays
         points, count = rows[0].size, rows[1].size
         buffers = thread_buffers(
             ("fused rows", points, count, n), lambda: kernels.row_buffers(points, count, n)
         )
         # The multipliers and the penalty of the rows are a solve's own.
-        rows = (*rows, np.zeros(count), np.array([kernels.ROW_PENALTY]), *buffers)
+        rows = (*rows, np.zeros(count), np.array([kernels.ROW_PENALTY]), *buffers, *extra)
         goals = (target.reshape(-1, 3), weight, hard, radius, exact)
         return model, goals, rows, quad, tolerance, work
 
@@ -179,27 +182,61 @@ class CompiledTask:
         return weight, hard, radius, exact, tolerance, quad, self._rows()
 
     def _rows(self) -> tuple:
-        """The clearance rows' arrays, ``rows[:10]`` of the kernels (empty without them)."""
-        form = self.clearances
+        """The rows' arrays: ``rows[:10]`` and ``rows[23:]`` of the kernels.
+
+        The hard obstacles' clearance rows, then the soft obstacles' potential rows (empty
+        without obstacles).
+        """
+        forms = [(c, None, 0.0) for c in (self.clearances,) if c is not None]
+        forms += [(p.clearances, p, w) for p, w in self.potentials]
         k = len(self.soft) + len(self.hard)
-        if form is None:
+        if not forms:
             empty = np.zeros(0, dtype=np.int64)
-            return (
+            static = (
                 empty, empty, empty, empty, np.zeros((0, 3)), np.zeros((0, 3, 3)),
                 np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0),
             )  # fmt: skip
-        # The end points follow the goal frames in the chains (compile_task); the
-        # primitives three times over, for the rows of the links' end points too.
-        points = np.arange(k, k + len(form.frames), dtype=np.int64)
+            return static, (np.zeros(0, dtype=np.bool_), np.zeros(0), np.zeros(0),
+                            np.zeros(0), np.zeros(1))  # fmt: skip
+        # The end points follow the goal frames in the chains (compile_task), form by form.
+        points, start, end, soft, eta, rho_0, weight = [], [], [], [], [], [], []
+        first = k
+        rho_min = 0.0
+        for geometry, potential, w in forms:
+            count = geometry.start.size
+            points.append(np.arange(first, first + len(geometry.frames), dtype=np.int64))
+            start.append(geometry.start + first - k)
+            end.append(geometry.end + first - k)
+            first += len(geometry.frames)
+            soft.append(np.full(count, potential is not None))
+            eta.append(potential.eta if potential is not None else np.zeros(count))
+            rho_0.append(potential.rho_0 if potential is not None else np.zeros(count))
+            weight.append(np.full(count, w))
+            if potential is not None:
+                rho_min = potential.rho_min
+        points_all = np.concatenate(points)
+        start_all = np.concatenate(start)
+        end_all = np.concatenate(end)
+        geometries = [f[0] for f in forms]
 
-        def three(a: np.ndarray) -> np.ndarray:
+        def three(name: str) -> np.ndarray:
+            a = np.concatenate([getattr(g, name) for g in geometries])
             return np.ascontiguousarray(np.concatenate([a, a, a]))
 
-        return (
-            points, form.start, form.end, three(form.code), three(form.parameters),
-            three(form.rotation), three(form.origin), form.radius, form.margin,
-            1.0 / form.tolerance,
+        def cat(name: str) -> np.ndarray:
+            return np.ascontiguousarray(np.concatenate([getattr(g, name) for g in geometries]))
+
+        is_soft = np.concatenate(soft)
+        scale = np.where(is_soft, 1.0, 1.0 / cat("tolerance"))
+        static = (
+            points_all, start_all, end_all, three("code"), three("parameters"),
+            three("rotation"), three("origin"), cat("radius"), cat("margin"), scale,
         )  # fmt: skip
+        extra = (
+            is_soft, np.concatenate(eta), np.concatenate(rho_0), np.concatenate(weight),
+            np.array([rho_min]),
+        )  # fmt: skip
+        return static, extra
 
     def predict(self, x0: np.ndarray) -> np.ndarray | None:
         """The SQP predictor's posture on the hard goals' targets, or None.
@@ -233,9 +270,9 @@ def compile_task(task: Task, q_fixed: np.ndarray) -> CompiledTask | None:
 
     Fused: goals with a frame point target (:func:`_fused_goal`), costs with a joint
     quadratic form (:func:`_fused_cost`), joint limits, hard obstacles whose clearance has
-    a compiled form (``ClearanceConstraint.compiled_form``); no linear joint constraints,
-    no soft obstacles (their potential is a cost without one). The structure is built once
-    per (bound costs, clearance, goal kinds, variables) and kept in
+    a compiled form (``ClearanceConstraint.compiled_form``), soft obstacles whose potential
+    has one (``ObstaclePotential.compiled_form``); no linear joint constraints. The
+    structure is built once per (bound costs, clearance, goal kinds, variables) and kept in
     :data:`posture.solvers.state.STRUCTURES`; a sweep or a viewer solves copies of one task
     that differ in their targets only (``Task.with_goal_target`` shares the costs).
     """
@@ -255,7 +292,13 @@ def compile_task(task: Task, q_fixed: np.ndarray) -> CompiledTask | None:
     entry = STRUCTURES.get(human, key)
     if entry is not None and entry[0] is bound and entry[1] is clearance:
         return entry[2].retarget(task, q_fixed)
+    potentials = []
     for term in bound:
+        form = term.compiled_form()
+        if isinstance(form, SegmentPotentials):
+            if term.weight:
+                potentials.append((form, float(term.weight)))
+            continue
         if _fused_cost(term) is None:
             return None
     form = None
@@ -266,11 +309,12 @@ def compile_task(task: Task, q_fixed: np.ndarray) -> CompiledTask | None:
     frames = [_fused_goal(g)[0] for g in task.goals if not g.hard and g.weight]
     frames += [_fused_goal(g)[0] for g in task.hard_goals]
     fids = tuple(human.frame_id(frame) for frame in frames)
-    points: tuple = ()
-    if form is not None:
-        points = tuple(
-            (human.frame_id(f), o) for f, o in zip(form.frames, form.offsets, strict=True)
-        )
+    geometries = ([form] if form is not None else []) + [p.clearances for p, _ in potentials]
+    points = tuple(
+        (human.frame_id(f), o)
+        for geometry in geometries
+        for f, o in zip(geometry.frames, geometry.offsets, strict=True)
+    )
     chain_key = ("chains", fids, tuple((f, tuple(o)) for f, o in points))
     chains = STRUCTURES.get(human, chain_key)
     if chains is None:
@@ -278,7 +322,7 @@ def compile_task(task: Task, q_fixed: np.ndarray) -> CompiledTask | None:
         if chains is None:
             return None
         STRUCTURES.put(human, chain_key, chains)
-    merit = CompiledTask(task, q_fixed, chains, clearances=form)
+    merit = CompiledTask(task, q_fixed, chains, clearances=form, potentials=tuple(potentials))
     STRUCTURES.put(human, key, (bound, clearance, merit.retarget(task, q_fixed)))
     return merit
 

@@ -371,7 +371,9 @@ def _merit(x, want_h, mode, model, goals, rows, quad, lam, mu, work, g, h):  # n
                         h[b, a] += e
             _add_curvature(h, jac, wx - s * px, wy - s * py, wz - s * pz, 1.0)
     if mode == 0:
-        f += _add_rows(want_h, model, rows, work, g, h)
+        f += _add_rows(want_h, False, model, rows, work, g, h)
+    elif mode == 2:
+        f += _add_rows(False, True, model, rows, work, g, h)
     return f
 
 
@@ -417,17 +419,39 @@ def _row_values(model, rows, work, ends):  # noqa: ANN001, ANN202
 
 
 @_jit
-def _add_rows(want_h, model, rows, work, g, h):  # noqa: ANN001, ANN202
-    r"""The clearance rows' Rockafellar terms: value; gradient into g, Hessian into h.
+def _firas(rho, rho_0, eta, rho_min):  # noqa: ANN001, ANN202
+    """FIRAS U(rho), dU/drho and min(d2U/drho2, 1e12) (``potentials.firas``, eq. 17)."""
+    if rho >= rho_0:
+        return 0.0, 0.0, 0.0
+    if rho_min > 0.0 and rho < rho_min:
+        gap0 = 1.0 / rho_min - 1.0 / rho_0
+        u0 = 0.5 * eta * gap0 * gap0
+        u1 = -eta * gap0 / rho_min**2
+        u2 = eta * (1.0 / rho_min**4 + 2.0 * gap0 / rho_min**3)
+        dt = rho - rho_min
+        return u0 + u1 * dt + 0.5 * u2 * dt * dt, u1 + u2 * dt, min(u2, 1e12)
+    if rho <= 0.0:
+        return math.inf, -math.inf, 1e12
+    gap = 1.0 / rho - 1.0 / rho_0
+    curv = eta * (1.0 / rho**4 + 2.0 * gap / rho**3)
+    return 0.5 * eta * gap * gap, -eta * gap / (rho * rho), min(curv, 1e12)
 
-    Row r: g_r = (margin_r - d_r) / tol_r <= 0 with d_r the capsule distance of a link to
-    a primitive; term (max(0, lambda_r + mu g_r)^2 - lambda_r^2) / (2 mu). The gradient of
-    d_r is the PSP gradient (Khatib 1986 eq. 20): n^T ((1 - l) J_m1 + l J_m2) at the
-    closest point m = (1 - l) m1 + l m2 with outward normal n; the Hessian adds
-    mu grad g grad g^T over the active rows and t_r times the kinematic curvature of the
-    closest point with l and n held (``ClearanceConstraint.curvature``). Each row's
-    gradient (rows[21], with ``want_h`` the end points' rows too) and t_r (rows[22]) are
-    kept for :func:`_rows_direction`.
+
+@_jit
+def _add_rows(want_h, soft_only, model, rows, work, g, h):  # noqa: ANN001, ANN202
+    r"""The rows' terms: value; gradient into g and Hessian into h.
+
+    A hard (clearance) row: g_r = (margin_r - d_r) / tol_r <= 0 with d_r the capsule
+    distance of a link to a primitive; term (max(0, lambda_r + mu g_r)^2 - lambda_r^2) /
+    (2 mu). The gradient of d_r is the PSP gradient (Khatib 1986 eq. 20):
+    n^T ((1 - l) J_m1 + l J_m2) at the closest point m = (1 - l) m1 + l m2 with outward
+    normal n; the Hessian adds mu grad g grad g^T over the active rows and t_r times the
+    kinematic curvature of the closest point with l and n held
+    (``ClearanceConstraint.curvature``). A soft row (its tolerance 1): w U(rho_r) of
+    rho_r = d_r - margin_r (eq. 17), Hessian w (U'' grad d grad d^T + U' d2 d)
+    (``ObstaclePotential.hessian``). Each row's gradient grad g (rows[21], with ``want_h``
+    the end points' rows too) and the hard rows' t_r (rows[22]) are kept for
+    :func:`_rows_direction`. ``soft_only``: the soft rows' value alone (the objective).
     """
     pa, pb = rows[1], rows[2]
     count = pa.shape[0]
@@ -435,12 +459,17 @@ def _add_rows(want_h, model, rows, work, g, h):  # noqa: ANN001, ANN202
         return 0.0
     scale, rlam, rmu = rows[9], rows[10], rows[11]
     pjac, lamv, normal, gval, grad, tt = rows[13], rows[16], rows[18], rows[20], rows[21], rows[22]
-    _row_values(model, rows, work, want_h)
+    soft, eta, rho_0, weight, rho_min = rows[23], rows[24], rows[25], rows[26], rows[27][0]
+    _row_values(model, rows, work, want_h and not soft_only)
     mu = rmu[0]
     n = g.shape[0]
     f = 0.0
-    for r in range(3 * count if want_h else count):
+    for r in range(3 * count if want_h and not soft_only else count):
         k = r % count
+        if soft_only:
+            if soft[k]:
+                f += weight[k] * _firas(-gval[r], rho_0[k], eta[k], rho_min)[0]
+            continue
         lr = lamv[r]
         nx, ny, nz = normal[r, 0], normal[r, 1], normal[r, 2]
         if r < count:
@@ -454,6 +483,27 @@ def _add_rows(want_h, model, rows, work, g, h):  # noqa: ANN001, ANN202
             db = nx * jb[0, a] + ny * jb[1, a] + nz * jb[2, a]
             grad[r, a] = -scale[k] * ((1.0 - lr) * da + lr * db)
         if r >= count:
+            continue
+        if soft[r]:
+            tt[r] = 0.0
+            # rho = d - margin = -g (scale 1); U' grad rho = -U' grad g.
+            u, du, ddu = _firas(-gval[r], rho_0[r], eta[r], rho_min)
+            if du == 0.0:
+                continue
+            f += weight[r] * u
+            for a in range(n):
+                g[a] -= weight[r] * du * grad[r, a]
+            if not want_h:
+                continue
+            for a in range(n):
+                for b in range(a, n):
+                    e = weight[r] * ddu * grad[r, a] * grad[r, b]
+                    h[a, b] += e
+                    if a != b:
+                        h[b, a] += e
+            c = weight[r] * du
+            _add_curvature(h, ja, nx, ny, nz, c * (1.0 - lr))
+            _add_curvature(h, jb, nx, ny, nz, c * lr)
             continue
         t = rlam[r] + mu * gval[r]
         tt[r] = max(t, 0.0)
@@ -544,8 +594,11 @@ def _rows_direction(x, lo, hi, g, h, rows, s):  # noqa: ANN001, ANN202
     row_of = np.full(count, -1, dtype=np.int64)
     used = 0
     pieces = 0
+    soft = rows[23]
     for r in range(3 * count):
         k = r % count
+        if soft[k]:
+            continue
         reach = gval[r] + rlam[k] / mu
         for a in range(n):
             reach += abs(grad[r, a]) * max(his[a], -los[a])
@@ -1071,9 +1124,10 @@ def _projected_newton(
 ):  # noqa: ANN001, ANN202, E501
     """Projected Newton (``newton.projected_newton`` without its stall rule).
 
-    With clearance rows (mode 0) the step minimises the merit's model with the rows
-    linearised (:func:`_rows_direction`), and moves no joint more than ``MAX_STEP``: the
-    linearisations hold over short steps only.
+    With obstacle rows the step moves no joint more than ``MAX_STEP`` (in every mode, as
+    the NumPy merits' ``max_step``), and in mode 0 it minimises the merit's model with the
+    rows linearised (:func:`_rows_direction`): the linearisations hold over short steps
+    only, and the path decides which side of an obstacle the links end on.
 
     Returns:
         (x, f, status, iterations); the merit evaluations are added to counter[0].
@@ -1113,7 +1167,7 @@ def _projected_newton(
             free[a] = not binding
         if not (mode == 0 and rows[1].shape[0] > 0 and _rows_direction(x, lo, hi, g, h, rows, s)):
             _newton_direction(h, g, free, s)
-            if mode == 0 and rows[1].shape[0] > 0:
+            if rows[1].shape[0] > 0:
                 top = 0.0
                 for a in range(n):
                     top = max(top, abs(s[a]))
@@ -1210,9 +1264,9 @@ def _worst_error(x, model, goals, rows, work, tolerance, with_rows):  # noqa: AN
         worst = max(worst, math.sqrt(norm) / tolerance[k])
     if with_rows and rows[1].shape[0] > 0:
         _row_values(model, rows, work, False)
-        gval, scale = rows[20], rows[9]
+        gval, scale, soft = rows[20], rows[9], rows[23]
         for r in range(rows[1].shape[0]):
-            if gval[r] > 1e-9 * scale[r]:
+            if not soft[r] and gval[r] > 1e-9 * scale[r]:
                 worst = max(worst, 1.0 + gval[r])
     return worst
 
@@ -1379,8 +1433,9 @@ def _multipliers(
             # gval holds the rows at x (_worst_error above).
             top = 0.0
             for r in range(rlam.shape[0]):
-                rlam[r] = max(0.0, rlam[r] + rmu[0] * gval[r])
-                top = max(top, gval[r])
+                if not rows[23][r]:
+                    rlam[r] = max(0.0, rlam[r] + rmu[0] * gval[r])
+                    top = max(top, gval[r])
             if top > 0.25 * prev_rows:
                 rmu[0] *= 10.0
             prev_rows = top
@@ -1515,6 +1570,9 @@ def solve(
     lam = np.zeros((n_goals, 3))
     inner = min(max_iterations, 100)
     has_rows = rows[1].shape[0] > 0
+    hard_rows = False
+    for r in range(rows[1].shape[0]):
+        hard_rows = hard_rows or not rows[23][r]
     any_hard = False
     for k in range(n_goals):
         any_hard = any_hard or hard[k]
@@ -1543,7 +1601,7 @@ def solve(
             lam, work, counter, loose, estimate,
         )  # fmt: skip
         total += t1
-        if first and not (has_rows and explore and any_hard):
+        if first and not (hard_rows and explore and any_hard):
             return x1, f1, s1, True, outer, total, counter[0]
         if not any_hard:
             return x1, f1, s1, first, outer, total, counter[0]

@@ -99,11 +99,8 @@ def run_local(
         res, feasible, outer, iterations = solve_fused(
             fused, x0, max_iterations, gtol, feasibility_first=feasibility_first, explore=not warm
         )
-        # A compiled obstacle task that misses a constraint gets the NumPy path's second
-        # opinion (its restoration and give-up rules).
-        if feasible or problem.task.clearance is None:
-            status = res.status if feasible else "infeasible"
-            return _Run(res.x, status, feasible, iterations, fused.evaluations, outer)
+        status = res.status if feasible else "infeasible"
+        return _Run(res.x, status, feasible, iterations, fused.evaluations, outer)
     if problem.task.obstacles and not problem.task.constraints:
         run = _screened(problem, x0, max_iterations, gtol, feasibility_first)
         if run is not None:

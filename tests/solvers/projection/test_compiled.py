@@ -99,3 +99,53 @@ def test_obstacle_kinds_without_a_kernel_stay_off_the_fused_path() -> None:
     )  # fmt: skip
     assert task.clearance.compiled_form() is None
     assert compile_task(task, task.initial) is None
+
+
+def _soft_desk(target) -> Task:
+    return Task.from_dict(
+        {
+            "human": "full_body",
+            "goals": [{"kind": "position", "frame": "right_grip", "target": target, "hard": True}],
+            "costs": [{"kind": "discomfort"}],
+            "obstacles": [{"name": "desk", "primitive": "box", "size": [0.8, 1.6, 0.04],
+                           "pose": {"position": [0.55, 0.0, -0.2]}, "margin": 0.01,
+                           "rho_0": 0.05, "hard": False,
+                           "links": ["right_upper_arm", "right_forearm", "right_hand"]}],
+        }
+    )  # fmt: skip
+
+
+def test_soft_obstacle_rows_are_the_numpy_potential() -> None:
+    """FIRAS rows on the fused path: value, gradient and Hessian of the NumPy merit."""
+    task = _soft_desk([0.35, -0.25, -0.12])
+    problem = ReducedProblem(task, task.initial)
+    x0 = problem.start(task.initial)
+    merit = compile_task(task, problem.full(x0))
+    assert merit is not None and merit.potentials and merit.clearances is None
+    model, goals, rows, quad, _, work = merit.native_problem()
+    reference = NewtonMerit(problem, 0.9, 50.0)
+    solved = solve(task, "projection").q[task.active]
+    acting = 0
+    for alpha in np.linspace(0.0, 1.0, 6):
+        x = np.clip((1 - alpha) * x0 + alpha * solved, problem.lower, problem.upper)
+        reference.lam_ball, reference.mu_ball = [np.zeros(3)], 1e3
+        f_ref, g_ref, h_ref = reference(x, hessian=True)
+        n = x.size
+        g, h = np.zeros(n), np.zeros((n, n))
+        f = kernels._merit(x, True, 0, model, goals, rows, quad, np.zeros((1, 3)), 1e3, work, g, h)
+        assert f == pytest.approx(f_ref, rel=1e-10)
+        np.testing.assert_allclose(g, g_ref, rtol=1e-8, atol=1e-9)
+        np.testing.assert_allclose(h, h_ref, rtol=1e-8, atol=1e-6)
+        acting += int(task.bound_costs[-1].value(task.kinematics(problem.full(x))) > 0.0)
+    assert acting >= 1
+
+
+def test_soft_obstacle_task_on_the_fused_path_keeps_the_numpy_optimum() -> None:
+    task = _soft_desk([0.35, -0.25, -0.12])
+    res = solve(task, "projection")
+    assert res.info["path"] == "compiled" and res.reached
+    problem = ReducedProblem(task, task.initial)
+    numpy_run = _run_newton(problem, res.q[task.active], 100, 1e-7, warm=True)
+    assert task.evaluate(problem.full(numpy_run.x)).objective == pytest.approx(
+        res.objective, rel=1e-3
+    )
