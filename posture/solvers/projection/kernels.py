@@ -40,6 +40,8 @@ ROW_PENALTY = 10.0
 #: With clearance rows, the multipliers give up when an inner solve stalls with a hard
 #: goal farther than this many tolerances (``multipliers.GIVE_UP``).
 GIVE_UP = 500.0
+#: A stalled solve this close to feasibility is restored (``multipliers.RESTORE_WITHIN``).
+RESTORE_WITHIN = 1.1
 #: ``newton.STALL_WINDOW``, ``newton.STALL_DECREASE`` (with clearance rows).
 STALL_WINDOW = 10
 STALL_DECREASE = 1e-5
@@ -1272,6 +1274,74 @@ def _worst_error(x, model, goals, rows, work, tolerance, with_rows):  # noqa: AN
 
 
 @_jit
+def _restore(x, lo, hi, model, goals, rows, work, tolerance):  # noqa: ANN001, ANN202
+    """Gauss-Newton projection of a nearly feasible x onto the hard constraints.
+
+    ``multipliers._restore``, compiled: up to three smallest joint changes (within the
+    limits) that satisfy the linearised constraints, the hard goals' tangent half-spaces at
+    95 % of their tolerance and the hard rows with a 1e-4 margin (in tolerances).
+
+    Returns:
+        (x, worst): the last point and its worst violation / tolerance (<= 1: feasible).
+    """
+    var, kind = model[5], model[1]
+    frame_joint, frame_offset, ancestor = model[7], model[8], model[9]
+    hard = goals[2]
+    o_rot, o_pos, o_axis, pos, jac, raw = work[0], work[1], work[2], work[3], work[4], work[6]
+    pa, pb, scale, pjac = rows[1], rows[2], rows[9], rows[13]
+    lamv, normal, gval, soft = rows[16], rows[18], rows[20], rows[23]
+    n = x.shape[0]
+    count = pa.shape[0]
+    x = x.copy()
+    worst = _worst_error(x, model, goals, rows, work, tolerance, True)
+    for _ in range(3):
+        if worst <= 1.0:
+            break
+        m = 0
+        cons = np.zeros((hard.shape[0] + count + 2 * n, n))
+        bound = np.zeros(hard.shape[0] + count + 2 * n)
+        for k in range(hard.shape[0]):
+            if not hard[k]:
+                continue
+            norm = math.sqrt(raw[k, 0] ** 2 + raw[k, 1] ** 2 + raw[k, 2] ** 2)
+            if norm <= 0.0:
+                continue
+            _frame_jacobian(
+                k, var, kind, frame_joint, frame_offset, ancestor, o_rot, o_pos, o_axis, pos, jac
+            )
+            for a in range(n):
+                cons[m, a] = (
+                    raw[k, 0] * jac[0, a] + raw[k, 1] * jac[1, a] + raw[k, 2] * jac[2, a]
+                ) / norm
+            bound[m] = 0.95 * tolerance[k] - norm
+            m += 1
+        for r in range(count):
+            if soft[r] or gval[r] <= -1.0:
+                continue
+            lr = lamv[r]
+            ja, jb = pjac[pa[r]], pjac[pb[r]]
+            for a in range(n):
+                da = normal[r, 0] * ja[0, a] + normal[r, 1] * ja[1, a] + normal[r, 2] * ja[2, a]
+                db = normal[r, 0] * jb[0, a] + normal[r, 1] * jb[1, a] + normal[r, 2] * jb[2, a]
+                cons[m, a] = -scale[r] * ((1.0 - lr) * da + lr * db)
+            bound[m] = -1e-4 - gval[r]
+            m += 1
+        for a in range(n):
+            cons[m, a] = 1.0
+            bound[m] = hi[a] - x[a]
+            cons[m + 1, a] = -1.0
+            bound[m + 1] = x[a] - lo[a]
+            m += 2
+        step = np.empty(n)
+        if dual_qp(np.eye(n), np.zeros(n), cons[:m], bound[:m], step, 1e-12, 500) < 0:
+            break
+        for a in range(n):
+            x[a] = min(max(x[a] + step[a], lo[a]), hi[a])
+        worst = _worst_error(x, model, goals, rows, work, tolerance, True)
+    return x, worst
+
+
+@_jit
 def _estimate_multipliers(x, lo, hi, model, goals, rows, quad, work, lam):  # noqa: ANN001, ANN202
     """Least-squares multipliers of the hard goals at x: min |Z^T (grad f + J^T lam)|.
 
@@ -1408,10 +1478,16 @@ def _multipliers(
         last_worst = worst
         if stalled >= 2:
             break
-        if has_rows and status == 2 and (worst > GIVE_UP or (worst > 1.0 and its <= 1)):
+        if has_rows and status == 2:
             # ``multipliers.GIVE_UP``: blocked by an obstacle with a hard goal far away,
-            # or no descent at all; a larger penalty only presses harder.
-            break
+            # or no descent at all; a larger penalty only presses harder. A nearly
+            # feasible stall is restored (``multipliers.RESTORE_WITHIN``).
+            if worst > GIVE_UP or (worst > 1.0 and its <= 1):
+                break
+            if 1.0 < worst <= RESTORE_WITHIN:
+                x, worst = _restore(x, lo, hi, model, goals, rows, work, tolerance)
+                if worst < best_worst:
+                    best_worst, best_x, best_f, best_status = worst, x.copy(), f, status
         if worst <= 1.0 and status != 1:
             return x, f, status, True, outer, total
         norm = 0.0
