@@ -25,6 +25,7 @@ from posture.humans.symbolic import SymbolicKinematics, require_casadi
 from posture.obstacles import symbolic as obstacle_forms
 from posture.solvers.ipopt.compilation import compile_function, compile_nlpsol
 from posture.solvers.ipopt.monitor import IterateMonitor, iteration_callback_class
+from posture.solvers.ipopt.separation import SeparatingPlanes, pair_kinds, separable
 from posture.solvers.ipopt.state import MAX_NLPS, human_fingerprint, thread_nlps
 from posture.task import Task
 from posture.terms import symbolic
@@ -61,19 +62,25 @@ def task_structure(task: Task) -> tuple:
 
     Two tasks of the same human with the same structure share one :class:`TaskNLP`. Hard
     and soft obstacles enter by their protected links' end points and row layout
-    (:func:`posture.obstacles.symbolic.clearance_structure`); their geometry, poses, margins,
-    rho_0, eta, rho_min and the time are read at solve time.
+    (:func:`posture.obstacles.symbolic.clearance_structure`), hard ones also by the kind of
+    each row's primitive (:mod:`.separation`); their geometry, poses, margins, rho_0, eta,
+    rho_min and the time are read at solve time.
 
     Raises:
         SolverError: If a goal or cost term has no CasADi form.
     """
     clearance = task.clearance
+    if clearance is None:
+        obstacles = None
+    else:
+        rows = obstacle_forms.clearance_layout(clearance)[1]
+        obstacles = (obstacle_forms.clearance_structure(clearance), pair_kinds(clearance, rows))
     return (
         tuple(symbolic.goal_structure(g) for g in task.goals),
         tuple(symbolic.cost_structure(c) for c in task.bound_costs),
         tuple(int(i) for i in task.active),
         _linear_structure(task),
-        None if clearance is None else obstacle_forms.clearance_structure(clearance),
+        obstacles,
     )
 
 
@@ -82,6 +89,12 @@ class TaskNLP:
 
     Built from one task; serves every task of the same human and structure
     (:func:`task_structure`), whose numbers enter as the parameter vector ``p``.
+
+    Hard obstacles whose every primitive has a separating-plane form (points, spheres,
+    boxes, half-spaces: :mod:`.separation`) enter as smooth SX rows with plane variables
+    after the slacks, which compile to C like the rest; others as the distance callback
+    (:class:`~posture.obstacles.symbolic.ClearanceRows`). ``planes=False`` keeps the
+    callback for every hard obstacle (the reference the tests and benchmarks compare).
 
     Hard goals are available in two equivalent forms. ``hard`` is the squared, normalised
     form g_b = k_b ||e_b(q)||^2 - 1 <= 0 of :meth:`posture.goals.goal.Goal.constraints`.
@@ -123,10 +136,18 @@ class TaskNLP:
         potentials: The :class:`~posture.obstacles.symbolic.FirasPotential` of each obstacle
             potential (soft obstacles) among the cost terms.
         has_potential: Whether the task has soft obstacles.
-        has_obstacles: Whether it has hard or soft obstacles (NumPy callbacks in the NLP).
+        has_obstacles: Whether it has hard or soft obstacles.
+        planes: The :class:`~posture.solvers.ipopt.separation.SeparatingPlanes` of the hard
+            obstacles, or ``None`` (no hard obstacles, a primitive without planes, or
+            ``planes=False``).
+        smooth_clearance: Whether the hard obstacles are separating-plane rows.
+        w: The planes' variables, (k, 1) SX (empty without planes).
+        plane_rows: Their rows, (m, 1) SX (bounds: :meth:`with_clearance`).
+        has_callbacks: Whether the obstacle phases call NumPy back (soft obstacles, hard
+            ones without planes): not compiled to C.
     """
 
-    def __init__(self, task: Task):
+    def __init__(self, task: Task, planes: bool = True):
         ca = require_casadi()
         self._ca = ca
         self.human = task.human
@@ -152,6 +173,15 @@ class TaskNLP:
                 "b_in": np.zeros(m_in),
             },
         )
+        clearance = task.clearance
+        layout = None if clearance is None else obstacle_forms.clearance_layout(clearance)
+        kinds = () if layout is None else pair_kinds(clearance, layout[1])
+        # Hard obstacles of point, sphere, box and half-space primitives: separating-plane
+        # rows in SX (.separation); others keep the distance callbacks (ClearanceRows).
+        self.planes = SeparatingPlanes(*layout, kinds) if planes and separable(kinds) else None
+        plane_params = None
+        if self.planes is not None:
+            plane_params = par.add("clearance", self.planes.parameter_block())
         self._nparams = par.size
 
         residuals, soft, distance, hard, scaled, reach = [], ca.SX(0), ca.SX(0), [], [], []
@@ -183,8 +213,6 @@ class TaskNLP:
             values.append(v)
             cost += cp["weight"] * v
         q_sym = kin.q
-        clearance = task.clearance
-        layout = None if clearance is None else obstacle_forms.clearance_layout(clearance)
         ends = ca.SX(0, 1) if layout is None else obstacle_forms.capsule_ends(layout[0], kin)
         potential_ends = [obstacle_forms.capsule_ends(links, kin) for links, _ in potential_layouts]
         lin_eq = lin["a_eq"] @ q_sym - lin["b_eq"] if m_eq else ca.SX(0, 1)
@@ -244,6 +272,10 @@ class TaskNLP:
         # NumPy distances of the capsule end points (posture.obstacles.symbolic.ClearanceRows).
         self.clearance = None if layout is None else obstacle_forms.ClearanceRows(layout)
         self.has_clearance = self.clearance is not None
+        self.w, self.plane_rows = ca.SX(0, 1), ca.SX(0, 1)
+        if self.planes is not None:
+            self.w, self.plane_rows = self.planes.expressions(self.capsule_ends, plane_params)
+        self.smooth_clearance = self.planes is not None
         self._ends_fun = ca.Function("capsule_ends", [self.x, self.p], [self.capsule_ends])
         # Kept alive here: CasADi calls back into this Python object.
         self._clearance_fn = None if self.clearance is None else self.clearance.function()
@@ -254,6 +286,8 @@ class TaskNLP:
         self._potential_terms = tuple(potential_terms)
         self.has_potential = bool(self.potentials)
         self.has_obstacles = self.has_clearance or self.has_potential
+        # NumPy callbacks in the NLP with obstacles (no C code for those phases).
+        self.has_callbacks = self.has_potential or (self.has_clearance and not self.planes)
         self._potential_ends_funs = tuple(
             ca.Function(f"potential_ends{k}", [self.x, self.p], [e])
             for k, e in enumerate(potential_ends)
@@ -269,6 +303,7 @@ class TaskNLP:
         self._solvers: dict[Any, Any] = {}
         self._bounds: dict[tuple[str | None, bool], tuple[np.ndarray, np.ndarray]] = {}
         self._guess_functions: dict[bool, Any] = {}
+        self._plane_values: dict[str, np.ndarray] = {}
 
     # Numbers -------------------------------------------------------------------------------
 
@@ -293,6 +328,8 @@ class TaskNLP:
         blocks += [symbolic.goal_parameters(g) for g in task.goals]
         blocks += [symbolic.cost_parameters(c) for c in task.bound_costs]
         blocks.append({"a_eq": a_eq, "b_eq": b_eq, "a_in": a_in, "b_in": b_in})
+        if self.planes is not None:
+            blocks.append(self.planes.parameter_values(task.clearance))
         values = symbolic.ParameterSet.flatten(blocks)
         if values.size != self._nparams:  # pragma: no cover - guarded by the structure
             raise SolverError("internal error: parameter vector size mismatch")
@@ -306,8 +343,12 @@ class TaskNLP:
             return self.t
         return self._ca.SX(0, 1)
 
-    def bounds(self, mode: str | None = None, boxed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(
+        self, mode: str | None = None, boxed: bool = False, planes: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Joint limits of the active joints, then the slacks of ``mode``, (n + k,) each.
+
+        With ``planes`` the separating-plane variables (free) follow.
 
         The slacks are free, or with ``boxed`` (``"ball"`` mode) |s_i| <= :data:`SLACK_BOX`:
         redundant, since ||s_b||^2 <= 1 holds |s_i| <= 1, but it bounds their Newton steps
@@ -315,29 +356,50 @@ class TaskNLP:
         modify them.
         """
         boxed = boxed and mode == "ball"
-        cached = self._bounds.get((mode, boxed))
+        planes = planes and self.planes is not None
+        cached = self._bounds.get((mode, boxed, planes))
         if cached is None:
             lo, hi = self.human.lower[self.active], self.human.upper[self.active]
             k = int(self.slacks(mode).numel())
             box = SLACK_BOX if boxed else np.inf
-            cached = self._bounds[(mode, boxed)] = (
-                np.concatenate([lo, np.full(k, -box)]),
-                np.concatenate([hi, np.full(k, box)]),
+            w = int(self.w.numel()) if planes else 0
+            cached = self._bounds[(mode, boxed, planes)] = (
+                np.concatenate([lo, np.full(k, -box), np.full(w, -np.inf)]),
+                np.concatenate([hi, np.full(k, box), np.full(w, np.inf)]),
             )
         return cached
 
-    def start(self, x0: np.ndarray, p: np.ndarray, mode: str | None) -> np.ndarray:
-        """Initial point: x0, then the slacks of ``mode``.
+    def start(
+        self, x0: np.ndarray, p: np.ndarray, mode: str | None, planes: bool = False
+    ) -> np.ndarray:
+        """Initial point: x0, then the slacks of ``mode``, then (``planes``) the planes'.
 
         ``"ball"``: s_b = 0, the centre of the tolerance ball (the equality e_b sqrt(k_b) =
         s_b starts violated, the ball strictly feasible). ``"reach"``: t = r(x0), consistent.
+        The separating planes start from the closest points at x0 (:meth:`plane_start`).
         """
         x0 = np.asarray(x0, dtype=float)
+        parts = [x0]
         if mode == "ball" and self.s.numel():
-            return np.concatenate([x0, np.zeros(int(self.s.numel()))])
-        if mode == "reach" and self.t.numel():
-            return np.concatenate([x0, np.array(self._reach_fun(x0, p)).reshape(-1)])
-        return x0
+            parts.append(np.zeros(int(self.s.numel())))
+        elif mode == "reach" and self.t.numel():
+            parts.append(np.array(self._reach_fun(x0, p)).reshape(-1))
+        if planes and self.planes is not None:
+            parts.append(self.plane_start(x0, p))
+        return np.concatenate(parts) if len(parts) > 1 else x0
+
+    def plane_start(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The separating planes at the active joints x, (w,), for the bound task.
+
+        From the NumPy closest points of every pair (:class:`SeparatingPlanes.start`).
+        """
+        if self.planes is None or self.clearance is None:
+            return np.zeros(0)
+        x = np.asarray(x, dtype=float)[: self.active.size]
+        ends = np.array(self._ends_fun(x, p), dtype=float).reshape(-1)
+        geometry = self.clearance._evaluated(ends)[3]
+        gaps = geometry.distance - self.clearance._margins
+        return self.planes.start(geometry.normal, gaps, self._plane_values)
 
     def guess(self, x0: np.ndarray, p: np.ndarray, compile: bool = False) -> np.ndarray:
         """A cheap start near the reach manifold: least-norm Newton steps, (n,).
@@ -460,10 +522,12 @@ class TaskNLP:
             mode: Hard-goal mode of :meth:`constraints` (its slacks follow x).
             extra: Extra parameters appended after p, (k, 1) SX, or ``None``.
             options: ``nlpsol`` options.
-            compile: Compile the NLP functions to C (cached on disk); ignored with hard
-                obstacles or obstacle potentials, whose distances are a Python callback.
+            compile: Compile the NLP functions to C (cached on disk); ignored with
+                distance callbacks (obstacle potentials, hard obstacles without
+                separating planes).
             clearance: Append the clearance rows of the hard obstacles (if any) after
-                ``constraints`` (bounds: :meth:`with_clearance`).
+                ``constraints`` (bounds: :meth:`with_clearance`): the separating-plane
+                rows, whose variables then follow the slacks, or the distance callback.
             potential: The obstacle potentials (soft obstacles, if any) in place of their
                 placeholders ``u``; ``False`` sets them to zero: the problem without them.
             harden: Append the obstacle potentials' rows rho - rho_floor [m] (>= 0,
@@ -476,6 +540,7 @@ class TaskNLP:
             The CasADi ``nlpsol`` function; its ``p`` is ``[p; extra]``.
         """
         rows = clearance and self.has_clearance
+        smooth = rows and self.planes is not None
         potentials = potential and self.has_potential
         hardened = harden and self.has_potential
         key = (
@@ -496,16 +561,22 @@ class TaskNLP:
         opts = dict(options or {})
         if self.has_potential and not potentials:
             objective, constraints = self._without_potentials([objective, constraints])
-        if rows or potentials or hardened:
+        if smooth:
+            x = ca.vertcat(x, self.w)
+        if (rows and not smooth) or potentials or hardened:
             # The SX expressions become one function called in an MX graph, next to the
             # callbacks of the capsule end points (clearance rows, potentials).
-            xs, ps, (f, g) = self._embed(f"{name}_base", x, p, [objective, constraints], potentials)
+            exprs = [objective, constraints] + ([self.plane_rows] if smooth else [])
+            xs, ps, out = self._embed(f"{name}_base", x, p, exprs, potentials)
+            f, g = out[0], out[1]
             n, m = self.active.size, self._nparams
             if hardened:
                 # The potentials' own rows (with them, their callbacks share one pass).
                 pairs = zip(self._hardened_fns, self._potential_ends_funs, strict=True)
                 g = ca.vertcat(g, *(fn(ends(xs[:n], ps[:m])) for fn, ends in pairs))
-            if rows:
+            if smooth:
+                g = ca.vertcat(g, out[2])
+            elif rows:
                 g = ca.vertcat(g, self._clearance_fn(self._ends_fun(xs[:n], ps[:m])))
             if potentials:
                 # Soft obstacles: rank the iterates, stop a run stalled on a kink.
@@ -518,12 +589,14 @@ class TaskNLP:
                 # steps back; no warning for each.
                 opts["show_eval_warnings"] = False
             solver = ca.nlpsol(name, "ipopt", {"x": xs, "p": ps, "f": f, "g": g}, opts)
-        elif compile:
-            nlp = {"x": x, "p": p, "f": objective, "g": constraints}
-            solver = compile_nlpsol(f"posture_{name}", nlp, opts)
         else:
+            if smooth:
+                constraints = ca.vertcat(constraints, self.plane_rows)
             nlp = {"x": x, "p": p, "f": objective, "g": constraints}
-            solver = ca.nlpsol(name, "ipopt", nlp, opts)
+            if compile:
+                solver = compile_nlpsol(f"posture_{name}", nlp, opts)
+            else:
+                solver = ca.nlpsol(name, "ipopt", nlp, opts)
         self._solvers[key] = solver
         return solver
 
@@ -574,14 +647,21 @@ class TaskNLP:
         xs, ps, outs = self._embed(f"{name}_base", inputs[0], inputs[1], outputs)
         return ca.Function(name, [xs, ps], outs)
 
-    def with_clearance(self, lbg: np.ndarray, ubg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Constraint bounds with the clearance rows appended: c = d - margin >= 1e-8 m.
+    def with_clearance(
+        self, lbg: np.ndarray, ubg: np.ndarray, callback: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Constraint bounds with the clearance rows appended.
 
-        The guard keeps IPOPT's final constraint violation (<= 1e-9 m) on the safe side of
+        The separating-plane rows (:meth:`SeparatingPlanes.bounds`), or with ``callback``
+        (or without planes) the distance callback's rows c = d - margin >= 1e-8 m. The
+        guard keeps IPOPT's final constraint violation (<= 1e-9 m) on the safe side of
         the margin.
         """
         if not self.has_clearance:
             return lbg, ubg
+        if self.planes is not None and not callback:
+            lower, upper = self.planes.bounds()
+            return np.concatenate([lbg, lower]), np.concatenate([ubg, upper])
         c = self.clearance.count  # type: ignore[union-attr]
         return (
             np.concatenate([lbg, np.full(c, _CLEARANCE_GUARD)]),
@@ -593,10 +673,31 @@ class TaskNLP:
         c = sum(potential.rows.count for potential in self.potentials)
         return np.concatenate([lbg, np.zeros(c)]), np.concatenate([ubg, np.full(c, np.inf)])
 
+    @property
+    def clearance_height(self) -> int:
+        """Constraint rows of the hard obstacles in the phases that hold them."""
+        if self.planes is not None:
+            return self.planes.height
+        return 0 if self.clearance is None else self.clearance.count
+
+    def clearance_multipliers(self, lam_g: np.ndarray) -> np.ndarray:
+        """d(objective)/d(margin) of each clearance pair from a phase's lam_g, (c,).
+
+        ``lam_g`` of a phase with the clearance rows last; > 0 for an active pair.
+        """
+        lam = np.asarray(lam_g, dtype=float).reshape(-1)
+        lam = lam[lam.size - self.clearance_height :]
+        if self.planes is not None:
+            return self.planes.multipliers(lam)
+        # IPOPT's multiplier of a lower bound is <= 0; d(objective)/d(margin) its negative.
+        return -lam
+
     def bind(self, task: Task) -> None:
         """Evaluate the clearance rows and obstacle potentials (if any) with ``task``'s."""
         if self.clearance is not None:
             self.clearance.bind(task.clearance)
+            if self.planes is not None:
+                self._plane_values = self.planes.parameter_values(task.clearance)
         for potential, i in zip(self.potentials, self._potential_terms, strict=True):
             potential.bind(task.bound_costs[i])
 

@@ -65,6 +65,7 @@ class Phase:
         monitored: Iterates ranked by ``TaskNLP.monitor`` (soft obstacles).
         near: Obstacle-free phases: (() -> the solver with ``NEAR_OPTIONS``, its lbx, its
             ubx, with the slack box), else ``None``.
+        planes: The separating-plane variables of the hard obstacles follow the slacks.
     """
 
     name: str
@@ -77,6 +78,7 @@ class Phase:
     warm_solver: Any = None
     monitored: bool = False
     near: tuple[Any, np.ndarray, np.ndarray] | None = None
+    planes: bool = False
 
     def run(
         self,
@@ -91,7 +93,7 @@ class Phase:
 
         ``near``: x0 is near the solution (``NEAR_OPTIONS``; obstacle-free phases).
         """
-        start = nlp.start(x0, p, self.mode)
+        start = nlp.start(x0, p, self.mode, self.planes)
         pp = np.concatenate([p, np.atleast_1d(np.asarray(extra, dtype=float))])
         args: dict[str, Any] = {}
         solver = self.solver
@@ -160,8 +162,9 @@ class Phases:
         nlp: The task's NLP.
         options: The call's options.
         requested_compile: Whether C code was asked for (``options.compile``).
-        compile: Whether the phases with obstacles are compiled (never: their distances
-            are a Python callback).
+        compile: Whether the phases with obstacles are compiled (as asked, unless their
+            distances are a Python callback: soft obstacles, or hard ones without
+            separating planes).
         opts: ``nlpsol`` options of the phases with obstacles.
         free_opts: Those of the obstacle-free phases (with ``FREE_OPTIONS``).
         near_opts: Those of their runs from a near start (also ``NEAR_OPTIONS``).
@@ -171,7 +174,7 @@ class Phases:
         self.nlp = nlp
         self.options = options
         self.requested_compile = bool(options.compile)
-        self.compile = self.requested_compile and not nlp.has_obstacles
+        self.compile = self.requested_compile and not nlp.has_callbacks
         self.opts = nlpsol_options(options)
         self.free_opts = nlpsol_options(options, free=True)
         self.near_opts = nlpsol_options(options, free=True, near=True)
@@ -240,10 +243,11 @@ class Phases:
         def near() -> Any:
             return nlp.solver(f"{label}_near", f, g, options=self.near_opts, **kwargs)
 
-        lbx, ubx = nlp.bounds(mode)
+        lbx, ubx = nlp.bounds(mode, planes=rows)
         monitored = full and nlp.has_potential
         near_phase = (near, *nlp.bounds(mode, boxed=True)) if free else None
-        return Phase(label, solver, mode, lbx, ubx, lbg, ubg, warm, monitored, near_phase)
+        planes = rows and nlp.smooth_clearance
+        return Phase(label, solver, mode, lbx, ubx, lbg, ubg, warm, monitored, near_phase, planes)
 
     def constrained(self, obstacles: bool = True, hardened: bool = False) -> Phase:
         """DIS-CONS: the objective subject to the (lifted) hard goals.

@@ -149,7 +149,7 @@ def _solve_with(
         "ipopt_state": None if run.state is None else {**run.state, "structure": nlp.structure},
     }
     if nlp.has_clearance:
-        info.update(_clearance_info(task, ev, run))
+        info.update(_clearance_info(task, ev, run, nlp))
     if nlp.has_potential:
         info["potential_clearances"] = _potential_clearances(task, ev.q)
     return ipopt_result(task, ev, total, time.perf_counter() - t0, status, info)
@@ -250,7 +250,7 @@ def _potential_clearances(task: Task, q: np.ndarray) -> dict[str, float]:
     return out
 
 
-def _clearance_info(task: Task, ev: Evaluation, run: Run) -> dict[str, Any]:
+def _clearance_info(task: Task, ev: Evaluation, run: Run, nlp: TaskNLP) -> dict[str, Any]:
     """``clear``, ``clearances`` and each clearance row's multiplier, for ``Result.info``.
 
     The multiplier of a row is d(objective)/d(margin) [objective units / m]: > 0 when the
@@ -261,10 +261,9 @@ def _clearance_info(task: Task, ev: Evaluation, run: Run) -> dict[str, Any]:
     if run.state is None:  # the nested strategy's outer problem keeps no row multipliers
         out["clearance_multipliers"] = None
         return out
-    lam = np.asarray(run.state["lam_g"], dtype=float)[-constraint.count :]
-    # IPOPT's multiplier of a lower bound is <= 0; d(objective)/d(margin) is its negative.
+    multipliers = nlp.clearance_multipliers(run.state["lam_g"])
     out["clearance_multipliers"] = {
-        label: float(-lam[i]) for i, label in enumerate(constraint.labels)
+        label: float(multipliers[i]) for i, label in enumerate(constraint.labels)
     }
     return out
 
@@ -340,7 +339,20 @@ def solve_once(
         q_free = nlp.full(free.x, q0)
         ev_free = task.evaluate(q_free)
         if hard_reached(ev_free) and _potential_value(task, q_free) == 0.0:
-            return _with_zero_clearance(free, full.name, nlp), _iterations(log), log
+            return _with_zero_clearance(free, full.name, nlp, p), _iterations(log), log
+        if nlp.smooth_clearance and not nlp.has_potential:
+            # Separating planes (smooth rows): from the obstacle-free posture, then x0,
+            # then the seeded blend, until one run converges to a clear posture that
+            # reaches (docs/design/ipopt.md).
+            lo, hi = nlp.bounds()
+            blend = next(itertools.islice(_starts(x0, lo, hi, 2, st.options.seed), 1, 2))
+            for x_start in (free.x, x0, blend):
+                run = record(full.run(nlp, x_start, p, extra))
+                runs.append(run)
+                if run.success and not rank(task, nlp.full(run.x, q0))[0]:
+                    break
+            best = min(runs, key=lambda r: rank(task, nlp.full(r.x, q0)))
+            return best, _iterations(log), log
         start = free.x
         if nlp.has_potential and _inside_soft_margin(task, q_free):
             # A link of the obstacle-free posture is inside a soft obstacle's margin, where
@@ -383,7 +395,7 @@ def solve_once(
             nested.reset(p)
             lbx, ubx = nlp.bounds()
             lbg, ubg = (np.zeros(0), np.zeros(0)) if nested.bounded else (lbx, ubx)
-            lbg, ubg = nlp.with_clearance(lbg, ubg)
+            lbg, ubg = nlp.with_clearance(lbg, ubg, callback=True)
             out = nested.outer(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             stats = nested.outer.stats()
             z = np.array(out["x"], dtype=float).reshape(-1)
@@ -436,15 +448,17 @@ def _iterations(log: Sequence[Mapping[str, Any]]) -> int:
     return sum(int(entry["iterations"]) for entry in log)
 
 
-def _with_zero_clearance(run: Run, name: str, nlp: TaskNLP) -> Run:
+def _with_zero_clearance(run: Run, name: str, nlp: TaskNLP, p: np.ndarray) -> Run:
     """A run of an obstacle-free phase as a run of the full phase ``name``.
 
-    Its clearance rows are inactive, so their multipliers are zero; the state then
-    warm-starts the full phase of a later solve.
+    Its clearance rows are inactive, so their multipliers are zero (the separating
+    planes, if any, through the closest points); the state then warm-starts the full
+    phase of a later solve.
     """
     state = None
     if run.state is not None:
-        c = 0 if nlp.clearance is None else nlp.clearance.count
-        lam_g = np.concatenate([run.state["lam_g"], np.zeros(c)])
-        state = {**run.state, "phase": name, "lam_g": lam_g}
+        lam_g = np.concatenate([run.state["lam_g"], np.zeros(nlp.clearance_height)])
+        x = np.concatenate([run.state["x"], nlp.plane_start(run.x, p)])
+        lam_x = np.concatenate([run.state["lam_x"], np.zeros(x.size - run.state["x"].size)])
+        state = {**run.state, "phase": name, "x": x, "lam_x": lam_x, "lam_g": lam_g}
     return dataclasses.replace(run, state=state, phase=name)
