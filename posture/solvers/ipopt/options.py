@@ -28,6 +28,7 @@ __all__ = [
     "FREE_OPTIONS",
     "HESSIANS",
     "NEAR_OPTIONS",
+    "PLANE_OPTIONS",
     "SPEED_OPTIONS",
     "STRATEGIES",
     "WARM_START_OPTIONS",
@@ -79,6 +80,13 @@ NEAR_OPTIONS = MappingProxyType(
         "ipopt.nlp_scaling_method": "none",
     }
 )
+
+#: Options of the NLPs with separating-plane rows (hard obstacles,
+#: :mod:`posture.solvers.ipopt.separation`): the watchdog after 3 shortened steps instead
+#: of 10. Its bilinear rows cut many steps short (the Maratos effect); with it the full
+#: phase of the catalogue's obstacle tasks took 17-61 iterations instead of 17-72, and
+#: the same optima (docs/design/ipopt.md).
+PLANE_OPTIONS = MappingProxyType({"ipopt.watchdog_shortened_iter_trigger": 3})
 
 #: Options of a warm start from a previous primal-dual solution: start close to the
 #: given point and multipliers, with a small barrier parameter.
@@ -299,6 +307,7 @@ def nlpsol_options(
     hessian: str | None = None,
     free: bool = False,
     near: bool = False,
+    planes: bool = False,
 ) -> dict[str, Any]:
     """``casadi.nlpsol`` options of a phase: the call's options and the option sets.
 
@@ -307,6 +316,7 @@ def nlpsol_options(
         hessian: IPOPT's ``hessian_approximation`` if not ``options.hessian``.
         free: Add :data:`FREE_OPTIONS` (obstacle-free phases).
         near: Add :data:`NEAR_OPTIONS` (runs that start near their solution).
+        planes: Add :data:`PLANE_OPTIONS` (NLPs with separating-plane rows).
 
     Returns:
         The options; ``options.ipopt_options`` come last and override every set here.
@@ -325,6 +335,7 @@ def nlpsol_options(
         **SPEED_OPTIONS,
         **(FREE_OPTIONS if free else {}),
         **(NEAR_OPTIONS if near else {}),
+        **(PLANE_OPTIONS if planes else {}),
     }
     for key, value in options.ipopt_options.items():
         opts[f"ipopt.{key}"] = value

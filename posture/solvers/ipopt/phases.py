@@ -175,7 +175,7 @@ class Phases:
         self.options = options
         self.requested_compile = bool(options.compile)
         self.compile = self.requested_compile and not nlp.has_callbacks
-        self.opts = nlpsol_options(options)
+        self.opts = nlpsol_options(options, planes=nlp.smooth_clearance)
         self.free_opts = nlpsol_options(options, free=True)
         self.near_opts = nlpsol_options(options, free=True, near=True)
 
