@@ -28,6 +28,7 @@ __all__ = [
     "FREE_OPTIONS",
     "HESSIANS",
     "NEAR_OPTIONS",
+    "PLANE_ITERATIONS",
     "PLANE_OPTIONS",
     "SPEED_OPTIONS",
     "STRATEGIES",
@@ -87,6 +88,11 @@ NEAR_OPTIONS = MappingProxyType(
 #: phase of the catalogue's obstacle tasks took 17-61 iterations instead of 17-72, and
 #: the same optima (docs/design/ipopt.md).
 PLANE_OPTIONS = MappingProxyType({"ipopt.watchdog_shortened_iter_trigger": 3})
+
+#: Most IPOPT iterations of a run with separating-plane rows (fewer if ``max_iterations``
+#: is): the catalogue's take at most 61; a run that has not converged by then is a start
+#: that failed (an unreachable target), and the next start runs.
+PLANE_ITERATIONS = 150
 
 #: Options of a warm start from a previous primal-dual solution: start close to the
 #: given point and multipliers, with a small barrier parameter.
@@ -337,6 +343,8 @@ def nlpsol_options(
         **(NEAR_OPTIONS if near else {}),
         **(PLANE_OPTIONS if planes else {}),
     }
+    if planes:
+        opts["ipopt.max_iter"] = min(options.max_iterations, PLANE_ITERATIONS)
     for key, value in options.ipopt_options.items():
         opts[f"ipopt.{key}"] = value
     return opts
