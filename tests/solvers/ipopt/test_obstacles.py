@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import time
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from posture import (
 from posture.humans import Human
 from posture.obstacles import (
     ClearanceConstraint,
+    Cylinder,
     LinearMotionPose,
     Obstacle,
 )
@@ -24,10 +26,13 @@ ca = pytest.importorskip("casadi", reason="method 'ipopt' is an optional extra (
 from posture.obstacles import symbolic as obstacle_forms  # noqa: E402
 from posture.solvers.ipopt import (  # noqa: E402
     WEIGHTED_TOLERANCE,
+    IpoptOptions,
+    TaskNLP,
     solve_ipopt,
     task_nlp,
 )
 from posture.solvers.ipopt.compilation import compiler_available  # noqa: E402
+from posture.solvers.ipopt.strategies import _solve_with  # noqa: E402
 from tests.conftest import random_postures  # noqa: E402
 from tests.solvers.ipopt.common import (  # noqa: E402
     OBSTACLE_TASKS,
@@ -190,11 +195,18 @@ def test_moving_obstacle_is_held_at_the_constraint_time(full_body: Human) -> Non
 
 
 @pytest.mark.skipif(compiler_available() is None, reason="no C compiler (gcc, cc, clang) found")
-def test_compile_with_obstacles_keeps_the_callback_in_the_vm(
+def test_compile_with_callback_obstacles_keeps_the_callback_in_the_vm(
     tmp_path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    # A cylinder has no separating-plane rows: its distances stay a callback in the VM.
     monkeypatch.setenv("POSTURE_CACHE_DIR", str(tmp_path))
     task = Task.from_toml("reach_past_shelf_edge")
+    board = task.obstacles[0]
+    post = dataclasses.replace(
+        board, primitives=(Cylinder(radius=0.03, length=0.4, pose=[0.0, 0.0, 0.0]),), name="post"
+    )
+    task = task.replace(obstacles=(post, *task.obstacles[1:]))
+    assert task_nlp(task).has_callbacks
     plain = solve_ipopt(task, task.initial)
     compiled = solve_ipopt(task, task.initial, compile=True)
     assert plain.info["compiled"] is False and compiled.info["compiled"] is False
@@ -213,9 +225,10 @@ def test_cli_solves_an_obstacle_task_with_ipopt(capsys: pytest.CaptureFixture[st
 
 @pytest.mark.parametrize("name", ["reach_into_box", "look_past_panel"])
 def test_obstacle_optimum_does_not_hang_on_rounding(name: str, monkeypatch) -> None:
-    # IPOPT's long runs with hard obstacles amplify rounding: with only the runs from the
-    # obstacle-free optimum and from x0, a 1e-15 relative change of the distance curvature
-    # sent reach_into_box to 4.12 instead of 4.03 in half the runs, and look_past_panel to
+    # The distance callbacks (planes=False, as for cylinders, cones and envelopes): IPOPT's
+    # long runs with them amplify rounding: with only the runs from the obstacle-free
+    # optimum and from x0, a 1e-15 relative change of the distance curvature sent
+    # reach_into_box to 4.12 instead of 4.03 in half the runs, and look_past_panel to
     # 11.15 instead of 0.544 in a quarter. The clearing start and the blended start make
     # the best minimum the answer every time.
     task = Task.from_toml(name)
@@ -228,7 +241,9 @@ def test_obstacle_optimum_does_not_hang_on_rounding(name: str, monkeypatch) -> N
         return out * (1.0 + 1e-15 * rng.standard_normal(np.shape(out)))
 
     monkeypatch.setattr(obstacle_forms.ClearanceRows, "curvature", noisy)
+    nlp = TaskNLP(task, planes=False)
+    assert nlp.has_callbacks
     for _ in range(3):
-        result = solve_ipopt(task, task.initial)
+        result = _solve_with(nlp, task, task.initial, IpoptOptions(), time.perf_counter())
         _assert_clear(task, result)
         assert result.objective == pytest.approx(reference.objective, rel=1e-3)
