@@ -12,7 +12,10 @@ points, with the analytic gradients d rho / d m1 = (1 - lambda) n, d rho / d m2 
 :class:`~posture.obstacles.ClearanceConstraint`; :class:`FirasPotential` is the FIRAS
 potential (eqs. 17, 23-25) of an :class:`~posture.obstacles.ObstaclePotential` over the
 same rows, U(rho) by :func:`~posture.obstacles.potentials.firas` itself. All solvers thus
-hold the same distances and potentials.
+hold the same distances and potentials. IPOPT writes hard obstacles of points, spheres,
+boxes, cylinders and half-spaces without these callbacks, as separating-plane rows in SX
+(:mod:`posture.solvers.ipopt.separation`); the callbacks serve the other primitives and the
+soft obstacles, whose potential needs the distance's value, not only its sign.
 """
 
 from __future__ import annotations

@@ -10,7 +10,8 @@ constraints, soft ones their FIRAS potential in the objective (Khatib 1986).
 Modules, lowest layer first: :mod:`.kinematics` (a Pinocchio model in CasADi),
 :mod:`.state` (per-thread NLP cache and Pinocchio data), :mod:`.options` (the typed
 :class:`IpoptOptions` and IPOPT's option sets), :mod:`.monitor` (ranking, the iterate
-monitor), :mod:`.nlp` (:class:`TaskNLP`), :mod:`.phases` (one IPOPT run of one
+monitor), :mod:`.separation` (hard obstacles as separating-plane rows), :mod:`.nlp`
+(:class:`TaskNLP`), :mod:`.phases` (one IPOPT run of one
 formulation), :mod:`.nested` (DOT-DOT), :mod:`.strategies` (:func:`solve_ipopt`).
 Design notes and measurements: ``docs/design/ipopt.md``.
 

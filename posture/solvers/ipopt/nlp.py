@@ -7,9 +7,12 @@ expressions of the active joints x = q[active] (each term's own CasADi form, dis
 between tasks of one structure (targets, weights, tolerances, neutral and initial
 postures, linear constraints) is a parameter, so one NLP and its IPOPT solvers serve every
 target of a sweep. Hard goals enter as Mi et al.'s (2004) eq. 17 squared (g_b <= 0) or
-lifted (slacks on the tolerance ball); hard obstacles as clearance rows d(q) - margin >= 0
-[m] and soft ones as their FIRAS potential (Khatib 1986 eqs. 17-18), both through NumPy
-callbacks of the symbolic capsule end points (:class:`~posture.obstacles.symbolic.ClearanceRows`,
+lifted (slacks on the tolerance ball); hard obstacles of points, spheres, boxes,
+cylinders and half-spaces as separating-plane rows in SX (:mod:`.separation`: d(q) >=
+margin exactly, smooth, no callback), other hard obstacles as clearance rows d(q) -
+margin >= 0 [m] and soft ones as their FIRAS potential (Khatib 1986 eqs. 17-18), both
+through NumPy callbacks of the symbolic capsule end points
+(:class:`~posture.obstacles.symbolic.ClearanceRows`,
 :class:`~posture.obstacles.symbolic.FirasPotential`). :func:`task_nlp` keeps the NLPs per thread.
 """
 
@@ -91,7 +94,7 @@ class TaskNLP:
     (:func:`task_structure`), whose numbers enter as the parameter vector ``p``.
 
     Hard obstacles whose every primitive has a separating-plane form (points, spheres,
-    boxes, half-spaces: :mod:`.separation`) enter as smooth SX rows with plane variables
+    boxes, cylinders, half-spaces: :mod:`.separation`) enter as smooth SX rows with plane variables
     after the slacks, which compile to C like the rest; others as the distance callback
     (:class:`~posture.obstacles.symbolic.ClearanceRows`). ``planes=False`` keeps the
     callback for every hard obstacle (the reference the tests and benchmarks compare).
@@ -176,7 +179,7 @@ class TaskNLP:
         clearance = task.clearance
         layout = None if clearance is None else obstacle_forms.clearance_layout(clearance)
         kinds = () if layout is None else pair_kinds(clearance, layout[1])
-        # Hard obstacles of point, sphere, box and half-space primitives: separating-plane
+        # Hard obstacles of point, sphere, box, cylinder and half-space primitives: separating-plane
         # rows in SX (.separation); others keep the distance callbacks (ClearanceRows).
         self.planes = SeparatingPlanes(*layout, kinds) if planes and separable(kinds) else None
         plane_params = None
@@ -348,7 +351,8 @@ class TaskNLP:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Joint limits of the active joints, then the slacks of ``mode``, (n + k,) each.
 
-        With ``planes`` the separating-plane variables (free) follow.
+        With ``planes`` the separating-plane variables follow
+        (:meth:`SeparatingPlanes.variable_bounds`).
 
         The slacks are free, or with ``boxed`` (``"ball"`` mode) |s_i| <= :data:`SLACK_BOX`:
         redundant, since ||s_b||^2 <= 1 holds |s_i| <= 1, but it bounds their Newton steps
@@ -362,10 +366,10 @@ class TaskNLP:
             lo, hi = self.human.lower[self.active], self.human.upper[self.active]
             k = int(self.slacks(mode).numel())
             box = SLACK_BOX if boxed else np.inf
-            w = int(self.w.numel()) if planes else 0
+            w_lo, w_hi = self.planes.variable_bounds() if planes else (np.zeros(0),) * 2
             cached = self._bounds[(mode, boxed, planes)] = (
-                np.concatenate([lo, np.full(k, -box), np.full(w, -np.inf)]),
-                np.concatenate([hi, np.full(k, box), np.full(w, np.inf)]),
+                np.concatenate([lo, np.full(k, -box), w_lo]),
+                np.concatenate([hi, np.full(k, box), w_hi]),
             )
         return cached
 

@@ -16,6 +16,9 @@ derivatives of smooth functions, with no case analysis and no callback. Per pair
 
 - ``box`` (half-extents h, axes R): variables n (3) and beta; sigma_B(n) <= beta as the
   eight vertex rows beta - n^T R (s * h) >= 0, s in {-1, 1}^3;
+- ``cylinder`` (radius rho, half-length l, axis R z): variables n, beta and w >= 0, with
+  nu = R^T n: beta - (+-l) nu_z - rho w >= 0 (its two end discs) and w^2 - nu_x^2 - nu_y^2
+  >= 0 (w >= |nu_xy|), so beta >= l |nu_z| + rho |nu_xy| = sigma_B(n);
 - ``sphere`` (radius rho) and ``point`` (rho = 0): variables n; beta = rho (exact with
   ||n|| <= 1: n^T (m - c) >= rho + delta gives |m - c| >= rho + delta);
 - ``half_space`` (z <= 0 of its frame): no variables, the rows z^T (m_i - c) >= delta.
@@ -24,7 +27,7 @@ The feasible set is that of the clearance rows d - margin >= 0 of
 :class:`~posture.obstacles.ClearanceConstraint` (and of the projection method), so the
 optima are the same; each pair's d(objective)/d(margin) is the sum of the multipliers of
 its two link rows. Geometry, poses (at the constraint's time), margins and link radii
-are parameters. Other primitives (cylinders, cones, envelopes, thin planes) keep the
+are parameters. Other primitives (cones, envelopes, thin planes) keep the
 distance callbacks of :mod:`posture.obstacles.symbolic`. Design notes:
 ``docs/design/ipopt.md``.
 """
@@ -43,13 +46,14 @@ from posture.obstacles.layout import clearance_layout
 __all__ = ["SEPARABLE", "SeparatingPlanes", "pair_kinds", "separable"]
 
 #: Primitive kinds with separating-plane rows.
-SEPARABLE = ("box", "sphere", "point", "half_space")
+SEPARABLE = ("box", "cylinder", "sphere", "point", "half_space")
 
-#: Variables of the separating plane of each kind: n (3) and, for boxes, beta.
-_VARIABLES = {"box": 4, "sphere": 3, "point": 3, "half_space": 0}
+#: Variables of the separating plane of each kind: n (3), then beta (boxes, cylinders) and
+#: w (cylinders).
+_VARIABLES = {"box": 4, "cylinder": 5, "sphere": 3, "point": 3, "half_space": 0}
 
-#: Rows of each kind: two link rows, then the vertex rows and the norm row.
-_ROWS = {"box": 11, "sphere": 3, "point": 3, "half_space": 2}
+#: Rows of each kind: two link rows, then the support rows and the norm row.
+_ROWS = {"box": 11, "cylinder": 6, "sphere": 3, "point": 3, "half_space": 2}
 
 #: The link rows hold n^T (m - c) - beta - delta >= this [m] (IPOPT's final violation,
 #: <= 1e-9, stays on the safe side of the margin).
@@ -116,8 +120,9 @@ class SeparatingPlanes:
     def parameter_values(self, constraint: Any) -> dict[str, np.ndarray]:
         """Each pair's centre, axes (R, row-major), size and delta [m] at the constraint's time.
 
-        ``size`` is the box's half-extents, or (rho, 0, 0) for a sphere; delta is the
-        obstacle's margin plus the link's radius.
+        ``size`` is the box's half-extents, (rho, l, 0) for a cylinder (radius, half its
+        length), (rho, 0, 0) for a sphere; delta is the obstacle's margin plus the link's
+        radius.
         """
         t = float(constraint.time)
         values = self.parameter_block()
@@ -136,6 +141,8 @@ class SeparatingPlanes:
             values["axes"][r] = rot.reshape(-1)
             if self.kinds[r] == "box":
                 values["size"][r] = primitive.half_extents
+            elif self.kinds[r] == "cylinder":
+                values["size"][r, :2] = (primitive.radius, 0.5 * primitive.length)
             elif self.kinds[r] == "sphere":
                 values["size"][r, 0] = primitive.radius
             values["delta"][r] = obstacle.margin + links[link].radius
@@ -164,28 +171,46 @@ class SeparatingPlanes:
                 continue
             n = ca.SX.sym(f"plane{r}.n", 3)
             variables.append(n)
-            if kind == "box":
+            if kind in ("box", "cylinder"):
                 beta = ca.SX.sym(f"plane{r}.beta")
                 variables.append(beta)
             else:
                 beta = size[0]
             out += [ca.dot(n, m1 - centre) - beta - delta, ca.dot(n, m2 - centre) - beta - delta]
+            local = rot.T @ n
             if kind == "box":
-                local = rot.T @ n
                 out += [beta - ca.dot(local, ca.DM(s) * size) for s in _SIGNS]
+            elif kind == "cylinder":
+                w = ca.SX.sym(f"plane{r}.w")
+                variables.append(w)
+                radius, half = size[0], size[1]
+                out += [
+                    beta - half * local[2] - radius * w,
+                    beta + half * local[2] - radius * w,
+                    w * w - local[0] ** 2 - local[1] ** 2,
+                ]
             out.append(ca.dot(n, n))
         w = ca.vertcat(*variables) if variables else ca.SX(0, 1)
         return w, ca.vertcat(*out) if out else ca.SX(0, 1)
 
+    def variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the plane variables, (width,) each: free, but a cylinder's w >= 0."""
+        lower = []
+        for kind in self.kinds:
+            lower += [-np.inf] * _VARIABLES[kind]
+            if kind == "cylinder":
+                lower[-1] = 0.0
+        return np.array(lower), np.full(len(lower), np.inf)
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds of the rows: link rows >= :data:`GUARD`, vertex rows >= 0, norm <= 1."""
+        """Bounds of the rows: link rows >= :data:`GUARD`, support rows >= 0, norm <= 1."""
         lower, upper = [], []
         for kind in self.kinds:
             lower += [GUARD, GUARD]
             upper += [np.inf, np.inf]
-            if kind == "box":
-                lower += [0.0] * 8
-                upper += [np.inf] * 8
+            support = {"box": 8, "cylinder": 3}.get(kind, 0)
+            lower += [0.0] * support
+            upper += [np.inf] * support
             if kind != "half_space":
                 lower.append(-np.inf)
                 upper.append(1.0)
@@ -215,9 +240,13 @@ class SeparatingPlanes:
             if gaps[r] < 0.0:
                 n = _UNDECIDED * n
             out += n.tolist()
+            local = values["axes"][r].reshape(3, 3).T @ n
+            size = values["size"][r]
             if kind == "box":
-                rot = values["axes"][r].reshape(3, 3)
-                out.append(float(np.abs(rot.T @ n) @ values["size"][r]))
+                out.append(float(np.abs(local) @ size))
+            elif kind == "cylinder":
+                w = float(np.hypot(local[0], local[1]))
+                out += [size[1] * abs(float(local[2])) + size[0] * w, w]
         return np.array(out, dtype=float)
 
     def multipliers(self, lam_rows: np.ndarray) -> np.ndarray:

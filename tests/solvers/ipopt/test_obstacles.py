@@ -16,7 +16,7 @@ from posture import (
 from posture.humans import Human
 from posture.obstacles import (
     ClearanceConstraint,
-    Cylinder,
+    Cone,
     LinearMotionPose,
     Obstacle,
 )
@@ -198,12 +198,12 @@ def test_moving_obstacle_is_held_at_the_constraint_time(full_body: Human) -> Non
 def test_compile_with_callback_obstacles_keeps_the_callback_in_the_vm(
     tmp_path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    # A cylinder has no separating-plane rows: its distances stay a callback in the VM.
+    # A cone has no separating-plane rows: its distances stay a callback in the VM.
     monkeypatch.setenv("POSTURE_CACHE_DIR", str(tmp_path))
     task = Task.from_toml("reach_past_shelf_edge")
     board = task.obstacles[0]
     post = dataclasses.replace(
-        board, primitives=(Cylinder(radius=0.03, length=0.4, pose=[0.0, 0.0, 0.0]),), name="post"
+        board, primitives=(Cone(radius=0.05, height=0.3, pose=[0.0, 0.0, -0.15]),), name="post"
     )
     task = task.replace(obstacles=(post, *task.obstacles[1:]))
     assert task_nlp(task).has_callbacks

@@ -9,7 +9,7 @@ import pytest
 
 from posture import Task, solve
 from posture.humans import Human
-from posture.obstacles import Box, Cone, HalfSpace, Obstacle, Point, Sphere
+from posture.obstacles import Box, Cone, Cylinder, HalfSpace, Obstacle, Point, Sphere
 
 ca = pytest.importorskip("casadi", reason="method 'ipopt' is an optional extra (posture[ipopt])")
 
@@ -26,10 +26,11 @@ from tests.solvers.ipopt.common import (  # noqa: E402
 
 ARM = ("right_upper_arm", "right_forearm", "right_hand")
 BOX_AT, BALL_AT, POINT_AT = [0.42, -0.42, 0.1], [0.35, -0.2, 0.25], [0.3, -0.2, 0.1]
+POST_AT = [0.25, -0.3, 0.25]
 
 
 def _separable_task(full_body: Human) -> Task:
-    """A reach past a rotated box, a sphere, a point and a tilted half-space (the floor)."""
+    """A reach past a rotated box, a sphere, a point, a rotated cylinder and a tilted floor."""
     box = Obstacle(
         primitives=(Box(half_extents=[0.04, 0.12, 0.1], pose=np.eye(4)),),
         name="box",
@@ -53,7 +54,16 @@ def _separable_task(full_body: Human) -> Task:
         hard=True,
         links=ARM,
     )
-    return _reach(full_body, np.array([0.45, -0.25, 0.1]), obstacles=(box, ball, floor))
+    post = Obstacle(
+        primitives=(Cylinder(radius=0.03, length=0.3),),
+        name="post",
+        pose=_pose(_rotation(5), POST_AT),
+        margin=0.01,
+        hard=True,
+        links=ARM,
+    )
+    obstacles = (box, ball, floor, post)
+    return _reach(full_body, np.array([0.45, -0.25, 0.1]), obstacles=obstacles)
 
 
 def _pose(rotation: np.ndarray, position) -> np.ndarray:
@@ -84,12 +94,8 @@ def test_catalogue_obstacle_task_holds_its_clearances_at_the_projection_optimum(
 def test_plane_rows_at_the_closest_points_are_the_clearances(full_body: Human) -> None:
     task = _separable_task(full_body)
     nlp = TaskNLP(task)
-    assert nlp.planes is not None and set(nlp.planes.kinds) == {
-        "box",
-        "sphere",
-        "point",
-        "half_space",
-    }
+    assert nlp.planes is not None
+    assert set(nlp.planes.kinds) == {"box", "sphere", "point", "half_space", "cylinder"}
     nlp.bind(task)
     rows_fn = ca.Function("rows", [nlp.x, nlp.w, nlp.p], [nlp.plane_rows])
     lower, upper = nlp.planes.bounds()
@@ -128,16 +134,20 @@ def test_plane_rows_at_the_closest_points_are_the_clearances(full_body: Human) -
                 n *= rng.random() / np.linalg.norm(n)
                 start = _plane_offset(nlp, r)
                 trial[start : start + 3] = n
+                local = nlp._plane_values["axes"][r].reshape(3, 3).T @ n
+                size = nlp._plane_values["size"][r]
                 if kind == "box":
-                    rot = nlp._plane_values["axes"][r].reshape(3, 3)
-                    trial[start + 3] = np.abs(rot.T @ n) @ nlp._plane_values["size"][r]
+                    trial[start + 3] = np.abs(local) @ size
+                elif kind == "cylinder":
+                    rim = np.hypot(local[0], local[1])
+                    trial[start + 3 : start + 5] = size[1] * abs(local[2]) + size[0] * rim, rim
                 values = np.array(rows_fn(x, trial, p), dtype=float).ravel()
                 assert min(values[link_rows[r, 0]], values[link_rows[r, 1]]) < 0.0
     assert clear > 100 and inside > 5
 
 
 def _plane_offset(nlp: TaskNLP, row: int) -> int:
-    widths = {"box": 4, "sphere": 3, "point": 3, "half_space": 0}
+    widths = {"box": 4, "cylinder": 5, "sphere": 3, "point": 3, "half_space": 0}
     return sum(widths[kind] for kind in nlp.planes.kinds[:row])
 
 
