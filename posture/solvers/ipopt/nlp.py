@@ -516,6 +516,7 @@ class TaskNLP:
         clearance: bool = True,
         potential: bool = True,
         harden: bool = False,
+        planes: bool = False,
     ) -> Any:
         """An IPOPT solver of min objective s.t. constraints, cached under ``name``.
 
@@ -530,8 +531,10 @@ class TaskNLP:
                 distance callbacks (obstacle potentials, hard obstacles without
                 separating planes).
             clearance: Append the clearance rows of the hard obstacles (if any) after
-                ``constraints`` (bounds: :meth:`with_clearance`): the separating-plane
-                rows, whose variables then follow the slacks, or the distance callback.
+                ``constraints`` (bounds: :meth:`with_clearance`).
+            planes: The clearance rows as separating-plane rows (if the NLP has them),
+                whose variables then follow the slacks (:meth:`bounds`, :meth:`start`
+                with ``planes``); else the distance callback.
             potential: The obstacle potentials (soft obstacles, if any) in place of their
                 placeholders ``u``; ``False`` sets them to zero: the problem without them.
             harden: Append the obstacle potentials' rows rho - rho_floor [m] (>= 0,
@@ -544,7 +547,7 @@ class TaskNLP:
             The CasADi ``nlpsol`` function; its ``p`` is ``[p; extra]``.
         """
         rows = clearance and self.has_clearance
-        smooth = rows and self.planes is not None
+        smooth = rows and planes and self.planes is not None
         potentials = potential and self.has_potential
         hardened = harden and self.has_potential
         key = (
@@ -552,6 +555,7 @@ class TaskNLP:
             mode,
             compile,
             rows,
+            smooth,
             potentials,
             hardened,
             repr(sorted((options or {}).items())),
@@ -652,18 +656,18 @@ class TaskNLP:
         return ca.Function(name, [xs, ps], outs)
 
     def with_clearance(
-        self, lbg: np.ndarray, ubg: np.ndarray, callback: bool = False
+        self, lbg: np.ndarray, ubg: np.ndarray, planes: bool = False
     ) -> tuple[np.ndarray, np.ndarray]:
         """Constraint bounds with the clearance rows appended.
 
-        The separating-plane rows (:meth:`SeparatingPlanes.bounds`), or with ``callback``
-        (or without planes) the distance callback's rows c = d - margin >= 1e-8 m. The
-        guard keeps IPOPT's final constraint violation (<= 1e-9 m) on the safe side of
-        the margin.
+        With ``planes`` (and an NLP that has them) the separating-plane rows
+        (:meth:`SeparatingPlanes.bounds`), else the distance callback's rows c = d - margin
+        >= 1e-8 m. The guard keeps IPOPT's final constraint violation (<= 1e-9 m) on the
+        safe side of the margin.
         """
         if not self.has_clearance:
             return lbg, ubg
-        if self.planes is not None and not callback:
+        if planes and self.planes is not None:
             lower, upper = self.planes.bounds()
             return np.concatenate([lbg, lower]), np.concatenate([ubg, upper])
         c = self.clearance.count  # type: ignore[union-attr]

@@ -216,7 +216,7 @@ class Phases:
         if hardened:
             lbg, ubg = nlp.with_hardened(lbg, ubg)
         if rows:
-            lbg, ubg = nlp.with_clearance(lbg, ubg)
+            lbg, ubg = nlp.with_clearance(lbg, ubg, planes=True)
         label = name if full or not nlp.has_obstacles else f"{name}_free"
         if hardened:
             label = f"{name}_hardened"
@@ -228,6 +228,7 @@ class Phases:
             "clearance": rows,
             "potential": full,
             "harden": hardened,
+            "planes": True,
         }
         # The obstacle-free phases: FREE_OPTIONS; from a near start also NEAR_OPTIONS
         # and the slack box (docs/design/ipopt.md).

@@ -395,7 +395,7 @@ def solve_once(
             nested.reset(p)
             lbx, ubx = nlp.bounds()
             lbg, ubg = (np.zeros(0), np.zeros(0)) if nested.bounded else (lbx, ubx)
-            lbg, ubg = nlp.with_clearance(lbg, ubg, callback=True)
+            lbg, ubg = nlp.with_clearance(lbg, ubg)
             out = nested.outer(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             stats = nested.outer.stats()
             z = np.array(out["x"], dtype=float).reshape(-1)
