@@ -168,10 +168,12 @@ def test_obstacle_nlp_is_built_once_for_two_targets() -> None:
     task = Task.from_toml("reach_into_box")
     first = solve_ipopt(task, task.initial)
     nlp = task_nlp(task)
-    built = set(nlp._solvers)
+    built = {key: id(value) for key, value in nlp._solvers.items()}
     moved = task.with_goal_target(0, task.goals[0].target + np.array([0.03, 0.02, 0.0]))
     second = solve_ipopt(moved, task.initial)
-    assert task_nlp(moved) is nlp and set(nlp._solvers) == built  # no NLP nor solver built
+    # The same NLP and the same IPOPT solvers: nothing built for the second target.
+    assert task_nlp(moved) is nlp
+    assert {key: id(value) for key, value in nlp._solvers.items()} == built
     _assert_clear(task, first)
     _assert_clear(moved, second)
     assert np.linalg.norm(second.q - first.q) > 1e-3
