@@ -28,6 +28,8 @@ __all__ = [
     "FREE_OPTIONS",
     "HESSIANS",
     "NEAR_OPTIONS",
+    "PLANE_ITERATIONS",
+    "PLANE_OPTIONS",
     "SPEED_OPTIONS",
     "STRATEGIES",
     "WARM_START_OPTIONS",
@@ -79,6 +81,18 @@ NEAR_OPTIONS = MappingProxyType(
         "ipopt.nlp_scaling_method": "none",
     }
 )
+
+#: Options of the NLPs with separating-plane rows (hard obstacles,
+#: :mod:`posture.solvers.ipopt.separation`): the watchdog after 3 shortened steps instead
+#: of 10. Its bilinear rows cut many steps short (the Maratos effect); with it the full
+#: phase of the catalogue's obstacle tasks took 17-61 iterations instead of 17-72, and
+#: the same optima (docs/design/ipopt.md).
+PLANE_OPTIONS = MappingProxyType({"ipopt.watchdog_shortened_iter_trigger": 3})
+
+#: Most IPOPT iterations of a run with separating-plane rows (fewer if ``max_iterations``
+#: is): the catalogue's take at most 61; a run that has not converged by then is a start
+#: that failed (an unreachable target), and the next start runs.
+PLANE_ITERATIONS = 150
 
 #: Options of a warm start from a previous primal-dual solution: start close to the
 #: given point and multipliers, with a small barrier parameter.
@@ -299,6 +313,7 @@ def nlpsol_options(
     hessian: str | None = None,
     free: bool = False,
     near: bool = False,
+    planes: bool = False,
 ) -> dict[str, Any]:
     """``casadi.nlpsol`` options of a phase: the call's options and the option sets.
 
@@ -307,6 +322,7 @@ def nlpsol_options(
         hessian: IPOPT's ``hessian_approximation`` if not ``options.hessian``.
         free: Add :data:`FREE_OPTIONS` (obstacle-free phases).
         near: Add :data:`NEAR_OPTIONS` (runs that start near their solution).
+        planes: Add :data:`PLANE_OPTIONS` (NLPs with separating-plane rows).
 
     Returns:
         The options; ``options.ipopt_options`` come last and override every set here.
@@ -325,7 +341,10 @@ def nlpsol_options(
         **SPEED_OPTIONS,
         **(FREE_OPTIONS if free else {}),
         **(NEAR_OPTIONS if near else {}),
+        **(PLANE_OPTIONS if planes else {}),
     }
+    if planes:
+        opts["ipopt.max_iter"] = min(options.max_iterations, PLANE_ITERATIONS)
     for key, value in options.ipopt_options.items():
         opts[f"ipopt.{key}"] = value
     return opts
