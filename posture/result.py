@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-#: Why a solver stopped.
+#: What a returned posture is (``Result.status``); see ``docs/design/projection.md``
+#: ("Statuses") and :mod:`posture.solvers.optimality`.
 STATUSES = {
-    "converged": "a local optimum with every hard goal within tolerance",
-    "kkt": "a Kuhn-Tucker point of the projection method",
+    "converged": "a verified first-order point: every hard goal and constraint holds and "
+    "the optimality residual checked at q is within its tolerance",
+    "stalled": "every hard goal and constraint holds, but the optimality residual at q is "
+    "above its tolerance (the solver stopped short of a verified optimum)",
     "infeasible": "a hard goal could not be met; q is the best compromise found",
-    "max_iterations": "the iteration limit was hit",
-    "no_descent": "no descent direction or line-search progress",
+    "time_limit": "the time limit ran out; q is the best posture found so far",
     "failed": "the solver reported an error; q is the best point found",
 }
 
@@ -32,8 +35,10 @@ class Result:
         terms: Unweighted value of each cost term, by kind.
         iterations: Solver iterations (all phases and starts).
         time_s: Wall time of the solve [s].
-        status: Why the solver stopped (a key of :data:`STATUSES`).
+        status: What q is (a key of :data:`STATUSES`).
         method: Solver method.
+        optimality: First-order optimality residual checked at q (scaled, dimensionless;
+            :func:`posture.solvers.optimality.measure`), NaN if not computed.
         goal_details: Per goal: kind, frame, hard, errors, tolerances, reached.
         lower: Lower joint limits, (nq,), for :meth:`limits_held`.
         upper: Upper joint limits, (nq,).
@@ -51,6 +56,7 @@ class Result:
     time_s: float
     status: str
     method: str
+    optimality: float = math.nan
     goal_details: tuple[dict[str, Any], ...] = ()
     lower: np.ndarray | None = field(default=None, repr=False)
     upper: np.ndarray | None = field(default=None, repr=False)
@@ -67,6 +73,7 @@ class Result:
         status: str,
         method: str,
         info: dict[str, Any],
+        optimality: float = math.nan,
     ) -> Result:
         """The result of a solver whose posture was scored by ``Task.evaluate``.
 
@@ -78,6 +85,7 @@ class Result:
             status: A key of :data:`STATUSES`.
             method: Solver method.
             info: Solver-specific extras.
+            optimality: The first-order optimality residual at the posture.
         """
         return cls(
             q=ev.q,
@@ -91,6 +99,7 @@ class Result:
             time_s=time_s,
             status=status,
             method=method,
+            optimality=float(optimality),
             goal_details=ev.goal_details,
             lower=human.lower,
             upper=human.upper,
@@ -129,6 +138,7 @@ class Result:
             "time_s": float(self.time_s),
             "status": self.status,
             "method": self.method,
+            "optimality": float(self.optimality) if math.isfinite(self.optimality) else None,
             "limits_held": self.limits_held(),
             "goals": [_jsonable(d) for d in self.goal_details],
             "clear": bool(self.info.get("clear", True)),

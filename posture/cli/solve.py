@@ -44,8 +44,14 @@ def solve(
         emit_json(result.to_dict(), json_out)
         if json_out == "-":
             return
+    from posture.solvers.optimality import TOLERANCE
+
     summary(spec, result, f"{spec.name}: {result.method}, {result.status}")
     console.print(f"iterations: {result.iterations}   time: {result.time_s * 1000:.1f} ms")
+    console.print(
+        f"status: {result.status}   optimality residual: {result.optimality:.2e} "
+        f"(converged below {TOLERANCE:.0e})"
+    )
 
 
 def evaluate(

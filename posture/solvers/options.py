@@ -19,6 +19,14 @@ from posture.exceptions import InvalidInput
 
 T = TypeVar("T", bound="SolverOptions")
 
+#: Default ``time_limit`` of a ``projection`` solve [s] (``docs/design/projection.md``,
+#: "Statuses": twice the slowest catalogue solve on the 2-core machine, first call of a
+#: process included).
+TIME_LIMIT = 2.0
+#: Default ``time_limit`` of the reference solvers, ``ipopt``, ``slsqp`` and ``lbfgsb`` [s]:
+#: their obstacle and two-hand catalogue solves take 1-4 s there.
+PEER_TIME_LIMIT = 10.0
+
 #: A field check: (value, field path) -> the checked value, or raises InvalidInput.
 Check = Callable[[Any, str], Any]
 
@@ -133,4 +141,4 @@ class SolverOptions:
 _CACHE: dict[tuple, SolverOptions] = {}
 
 
-__all__ = ["Check", "SolverOptions", "choice", "integer", "number"]
+__all__ = ["PEER_TIME_LIMIT", "TIME_LIMIT", "Check", "SolverOptions", "choice", "integer", "number"]

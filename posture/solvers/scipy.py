@@ -18,7 +18,8 @@ from scipy import optimize
 
 from posture.exceptions import InvalidInput
 from posture.result import Result
-from posture.solvers.options import SolverOptions, integer
+from posture.solvers import budget, optimality
+from posture.solvers.options import PEER_TIME_LIMIT, SolverOptions, integer, number
 from posture.solvers.projection.strategies import seeded_starts
 from posture.solvers.state import evaluation_lock
 from posture.task import Task
@@ -33,11 +34,15 @@ class ScipyOptions(SolverOptions):
         max_iterations: Most iterations of each SciPy run, >= 1.
         starts: Starts of SLSQP with hard goals (the first is q0), >= 1; unused by L-BFGS-B.
         seed: Seed of the extra starts, >= 0.
+        time_limit: Wall-time budget of the solve [s], > 0: SciPy stops at the first
+            iteration after it (a callback), no further phase or start begins, and the best
+            posture so far is returned (status ``time_limit`` unless verified optimal).
     """
 
     max_iterations: int = integer(500, minimum=1)
     starts: int = integer(4, minimum=1)
     seed: int = integer(0, minimum=0)
+    time_limit: float = number(PEER_TIME_LIMIT, positive=True)
 
 
 _DEFAULTS = ScipyOptions()
@@ -49,6 +54,12 @@ class _Run:
     iterations: int
     success: bool
     message: str
+
+
+def _deadline(intermediate_result: optimize.OptimizeResult) -> None:
+    """SciPy's callback: stop the run once the solve's time budget has passed."""
+    if budget.expired():
+        raise StopIteration
 
 
 class _Reduced(ReducedProblem):
@@ -90,6 +101,7 @@ def _slsqp(fun, x0, bounds, constraints, max_iterations: int) -> _Run:  # noqa: 
             bounds=bounds,
             constraints=constraints,
             options={"maxiter": max_iterations, "ftol": 1e-12},
+            callback=_deadline,
         )
     x = np.clip(res.x, bounds.lb, bounds.ub)
     # SLSQP mode 8 ("positive directional derivative for linesearch") means the line search
@@ -111,7 +123,7 @@ def solve_slsqp(task: Task, q0: np.ndarray, options: ScipyOptions = _DEFAULTS) -
         The best :class:`Result` found.
     """
     # The goals and costs evaluate on human.data (posture.solvers.state).
-    with evaluation_lock(task.human):
+    with evaluation_lock(task.human), budget.time_limit(options.time_limit):
         return _solve_slsqp(task, q0, options.max_iterations, options.starts, options.seed)
 
 
@@ -123,6 +135,8 @@ def _solve_slsqp(task: Task, q0: np.ndarray, max_iterations: int, starts: int, s
     hard = bool(task.hard_goals) or task.clearance is not None
     total_iterations, best, messages = 0, None, []
     for k, start in enumerate([x0] + seeded_starts(reduced, x0, (starts if hard else 1) - 1, seed)):
+        if k and budget.expired():
+            break
         x = start
         if hard:
             # Feasibility first (CONS-DOT), unless the start already meets the hard goals
@@ -156,23 +170,14 @@ def _solve_slsqp(task: Task, q0: np.ndarray, max_iterations: int, starts: int, s
         if best is not None and not best[0][0] and run.success and k == 0:
             break
     assert best is not None  # internal invariant: at least one start ran
-    (infeasible, _), ev, run, k = best
-    if infeasible:
-        status = "infeasible"
-    elif run.success:
-        status = "converged"
-    elif run.iterations >= max_iterations:
-        status = "max_iterations"
-    else:
-        status = "failed"
+    _, ev, run, k = best
     return _result(
         task,
         ev,
         total_iterations,
         time.perf_counter() - t0,
-        status,
         "slsqp",
-        {"start": k, "messages": messages},
+        {"start": k, "messages": messages, "stop": run.message},
     )
 
 
@@ -193,7 +198,7 @@ def solve_lbfgsb(task: Task, q0: np.ndarray, options: ScipyOptions = _DEFAULTS) 
             "method: 'lbfgsb' handles soft goals and joint limits only; this task has "
             "hard goals or linear constraints, use method 'slsqp'"
         )
-    with evaluation_lock(task.human):
+    with evaluation_lock(task.human), budget.time_limit(options.time_limit):
         return _solve_lbfgsb(task, q0, options.max_iterations)
 
 
@@ -207,34 +212,36 @@ def _solve_lbfgsb(task: Task, q0: np.ndarray, max_iterations: int) -> Result:
         method="L-BFGS-B",
         bounds=reduced.bounds,
         options={"maxiter": max_iterations, "ftol": 1e-15, "gtol": 1e-10},
+        callback=_deadline,
     )
     x = np.clip(res.x, reduced.bounds.lb, reduced.bounds.ub)
     ev = task.evaluate(reduced.full(x))
-    status = (
-        "converged"
-        if res.success
-        else ("max_iterations" if res.nit >= max_iterations else "failed")
-    )
     return _result(
         task,
         ev,
         int(res.nit),
         time.perf_counter() - t0,
-        status,
         "lbfgsb",
-        {"message": str(res.message)},
+        {"message": str(res.message), "stop": str(res.message)},
     )
 
 
 def _result(
     task: Task,
-    ev,
+    ev,  # noqa: ANN001
     iterations: int,
     time_s: float,
-    status: str,
-    method: str,  # noqa: ANN001
+    method: str,
     info: dict,
 ) -> Result:
+    """The result, its status checked at the posture (the caller holds the human's lock).
+
+    SciPy's own stop (``info["stop"]``) does not decide it: a line search that ends at a
+    verified optimum (SLSQP's mode 8) is ``converged``, a run at its iteration limit that
+    meets the goals is ``stalled``.
+    """
+    check = optimality.measure(task, ev.q)
+    status = optimality.final_status(check, ev.feasible, timed_out=budget.expired())
     return Result.from_evaluation(
         ev,
         task.human,
@@ -242,7 +249,13 @@ def _result(
         time_s=time_s,
         status=status,
         method=method,
-        info={**info, "clear": ev.clear, "clearances": ev.clearances},
+        optimality=check.residual,
+        info={
+            **info,
+            "first_order": optimality.details(check),
+            "clear": ev.clear,
+            "clearances": ev.clearances,
+        },
     )
 
 

@@ -13,7 +13,9 @@
   reached, and the reach boundaries of all groups at one height overlaid;
 * ``hist_<term>.png``: a histogram of each cost term (and the weighted cost) over the
   reached targets, one outline per group;
-* ``summary.json`` and ``summary.md``: counts per status, reached, reachable volume [m^3],
+* ``summary.json`` and ``summary.md``: counts per status (of all rows and of the reached
+  ones: ``converged`` against ``stalled``), the first-order residual of the reached rows,
+  reached, reachable volume [m^3],
   term statistics, the hardest reachable targets (highest term) and the settings used;
 * ``results.csv`` (``q`` as a JSON list in joint order) and ``results.parquet`` when
   pyarrow is importable (``q`` as a list column).
@@ -173,6 +175,12 @@ def summarize(results: Results, term: str, threshold: float, hardest: int = 10) 
         statuses: dict[str, int] = {}
         for status in cols["status"][mask]:
             statuses[str(status)] = statuses.get(str(status), 0) + 1
+        # Among the reached rows: verified optima (converged) against the rest (stalled,
+        # time_limit, ...), and the first-order residual (NULL in stores before it).
+        reached_statuses: dict[str, int] = {}
+        for status in cols["status"][reached]:
+            reached_statuses[str(status)] = reached_statuses.get(str(status), 0) + 1
+        residuals = cols["optimality"][reached] if "optimality" in cols else np.zeros(0)
         idx = cols["idx"]
         volume = grid.volume(np.isin(np.arange(grid.count), idx[reached]))
         comfortable = reached & (results.values(term) <= threshold)
@@ -207,6 +215,11 @@ def summarize(results: Results, term: str, threshold: float, hardest: int = 10) 
                 "unreached": int((mask & ~cols["reached"]).sum()),
                 "failed": int(sum(statuses.get(s, 0) for s in ("error", "nan"))),
                 "statuses": statuses,
+                "reached_statuses": reached_statuses,
+                "reached_converged_fraction": float(
+                    reached_statuses.get("converged", 0) / max(1, int(reached.sum()))
+                ),
+                "optimality": _stats(residuals[np.isfinite(residuals)]),
                 "reached_fraction": float(reached.sum() / max(1, mask.sum())),
                 "reachable_volume_m3": volume,
                 "comfortable": int(comfortable.sum()),
@@ -276,6 +289,11 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
             f"## {g['human']} / {g['method']}",
             "",
             "Statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(g["statuses"].items())) + ".",
+            "",
+            "Reached targets by status: "
+            + (", ".join(f"{k} {v}" for k, v in sorted(g["reached_statuses"].items())) or "none")
+            + f"; first-order residual median {_fmt(g['optimality']['median'])}, "
+            f"max {_fmt(g['optimality']['max'])}.",
             "",
             f"Hardest reachable targets (highest {term}):",
             "",

@@ -17,8 +17,11 @@ Two tables:
     :data:`posture.result.STATUSES` key, or ``error`` / ``nan`` for a target whose solve
     raised or returned non-finite values), ``objective``, ``start`` (``warm`` or ``cold``:
     which start gave the stored posture), ``tries`` (solves run), ``message`` (the error of
-    a failed target), then one column per cost term (unweighted value, named like
-    ``Result.terms``).
+    a failed target), ``optimality`` (``Result.optimality``, the first-order residual at
+    the stored posture), then one column per cost term (unweighted value, named like
+    ``Result.terms``). A store written before a base column existed gets it when it is
+    resumed (``ALTER TABLE ... ADD COLUMN``, NULL in the old rows) and reads as NULL
+    when it is only opened.
 
 Rows are written in small transactions by one writer; a row is never replaced (``ON
 CONFLICT DO NOTHING``), so a resumed or retried run cannot duplicate or overwrite one. WAL
@@ -62,6 +65,7 @@ BASE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("start", "TEXT"),
     ("tries", "INTEGER"),
     ("message", "TEXT"),
+    ("optimality", "REAL"),
 )
 
 #: Statuses of targets that have no solver result.
@@ -270,6 +274,11 @@ class ResultStore:
                 f"CREATE TABLE IF NOT EXISTS results ({', '.join(cols)}, "
                 "PRIMARY KEY (human, method, idx))"
             )
+            # A store of an older version lacks the newer base columns: add them (NULL).
+            present = {r[1] for r in self._conn.execute("PRAGMA table_info(results)")}
+            for name, kind in BASE_COLUMNS:
+                if name not in present:
+                    self._conn.execute(f'ALTER TABLE results ADD COLUMN "{name}" {kind}')
 
     def _drop(self) -> None:
         with self._conn:
@@ -381,8 +390,10 @@ class ResultStore:
             f"SELECT * FROM results{where} ORDER BY human, method, idx", args
         )
         names = [d[0] for d in cursor.description]
+        # A store of an older version, only opened: its missing base columns read as NULL.
+        missing = {name: None for name, _ in BASE_COLUMNS if name not in names}
         for values in cursor:
-            row = dict(zip(names, values, strict=True))
+            row = {**missing, **dict(zip(names, values, strict=True))}
             row["q"] = json.loads(row["q"]) if row["q"] is not None else None
             row["reached"] = bool(row["reached"])
             yield row
@@ -429,6 +440,7 @@ def _row_values(row: Mapping[str, Any], terms: Sequence[str]) -> tuple[Any, ...]
         row.get("start"),
         None if row.get("tries") is None else int(row["tries"]),
         row.get("message"),
+        _real(row.get("optimality")),
     ]
     given = row.get("terms") or {}
     values += [_real(given.get(t)) for t in terms]

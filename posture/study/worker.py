@@ -29,9 +29,10 @@ from posture.task import Task
 
 __all__ = ["GOOD_STATUSES", "WorkerContext", "iter_chunk", "solve_chunk", "solve_target"]
 
-#: Statuses of a reached warm result that need no cold check: a local optimum, or no
-#: further progress from a point that meets every goal.
-GOOD_STATUSES = ("converged", "kkt", "no_descent")
+#: Statuses of a reached warm result that need no cold check: a verified local optimum,
+#: or a point that meets every goal where the solver stopped short of verifying one
+#: (``posture.result.STATUSES``); ``time_limit`` and ``failed`` get a cold solve.
+GOOD_STATUSES = ("converged", "stalled")
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,6 +184,7 @@ def solve_target(
         "iterations": int(sum(r.iterations for _, r in candidates)),
         "time_s": elapsed,
         "status": best.status,
+        "optimality": float(best.optimality),
         "objective": float(best.objective),
         "start": start,
         "tries": tries,
@@ -219,6 +221,7 @@ def _failed_row(
         "iterations": None,
         "time_s": elapsed,
         "status": status,
+        "optimality": None,
         "objective": None,
         "start": None,
         "tries": tries,

@@ -21,6 +21,7 @@ import numpy as np
 from posture.exceptions import InvalidInput
 from posture.result import Result
 from posture.solvers.ipopt.compilation import compiler_available
+from posture.solvers.options import PEER_TIME_LIMIT
 from posture.task import STRATEGIES as _METHOD_STRATEGIES
 
 __all__ = [
@@ -140,6 +141,10 @@ class IpoptOptions:
         warm_start: A previous :class:`~posture.result.Result` of this method (or its
             ``info["ipopt_state"]``) for a task of the same structure: its slacks and
             multipliers warm-start IPOPT; the joints still start from ``q0``.
+        time_limit: Wall-time budget of the solve [s], > 0: each IPOPT run stops at it
+            (``max_wall_time``) and no further run or start begins once it has passed;
+            the best posture so far is returned (status ``time_limit`` unless verified
+            optimal).
     """
 
     strategy: str = "constrained"
@@ -155,6 +160,7 @@ class IpoptOptions:
     print_level: int = 0
     ipopt_options: Mapping[str, Any] = field(default_factory=lambda: _NO_IPOPT_OPTIONS)
     warm_start: Result | Mapping[str, Any] | None = None
+    time_limit: float = PEER_TIME_LIMIT
 
     def __post_init__(self) -> None:
         for name, check in _CHECKS.items():
@@ -277,6 +283,7 @@ _CHECKS: dict[str, Any] = {
     "print_level": _print_level,
     "ipopt_options": _table,
     "warm_start": _warm_start,
+    "time_limit": _positive,
 }
 
 
@@ -322,6 +329,7 @@ def nlpsol_options(
         "ipopt.acceptable_tol": max(1e-6, options.tolerance),
         "ipopt.linear_solver": options.linear_solver,
         "ipopt.hessian_approximation": hessian or options.hessian,
+        "ipopt.max_wall_time": options.time_limit,
         **SPEED_OPTIONS,
         **(FREE_OPTIONS if free else {}),
         **(NEAR_OPTIONS if near else {}),

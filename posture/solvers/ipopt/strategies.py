@@ -33,6 +33,7 @@ import numpy as np
 
 from posture.exceptions import InvalidInput, SolverError
 from posture.result import Result
+from posture.solvers import budget, optimality
 from posture.solvers.ipopt.monitor import hard_reached, rank
 from posture.solvers.ipopt.nested import nested_problem
 from posture.solvers.ipopt.nlp import TaskNLP, task_nlp
@@ -104,7 +105,8 @@ def solve_ipopt(
     # This thread's NLP, and the task on this thread's twin of its human: no state shared
     # with solves in other threads.
     nlp = task_nlp(task)
-    return _solve_with(nlp, task, q0, options, t0)
+    with budget.time_limit(options.time_limit, t0):
+        return _solve_with(nlp, task, q0, options, t0)
 
 
 def _solve_with(
@@ -123,6 +125,8 @@ def _solve_with(
     total = 0
     runs: list[dict[str, Any]] = []
     for k, start in enumerate(_starts(x_start, lbx, ubx, count, options.seed)):
+        if k and budget.expired():
+            break
         # A previous solution's primal-dual state warm-starts the first start only.
         state = warm if k == 0 else None
         run, iterations, log = solve_once(phases, options.strategy, start, p, q0, task, state)
@@ -137,11 +141,14 @@ def _solve_with(
     if best is None:  # pragma: no cover - at least one start always runs
         raise SolverError("internal error: no IPOPT start ran")
     _, ev, run, k = best
-    status = _status(ev, run, options.max_iterations)
+    check = optimality.measure(task, ev.q)
+    status = _status(ev, run, check)
     info = {
         "strategy": options.strategy,
         "start": k,
         "ipopt_status": run.status,
+        "stop": run.status,
+        "first_order": optimality.details(check),
         "runs": runs,
         "compiled": phases.compile,
         "warm_started": warm is not None,
@@ -152,7 +159,9 @@ def _solve_with(
         info.update(_clearance_info(task, ev, run))
     if nlp.has_potential:
         info["potential_clearances"] = _potential_clearances(task, ev.q)
-    return ipopt_result(task, ev, total, time.perf_counter() - t0, status, info)
+    return ipopt_result(
+        task, ev, total, time.perf_counter() - t0, status, info, optimality=check.residual
+    )
 
 
 def predicted_start(task: Task, q0: np.ndarray, x0: np.ndarray) -> np.ndarray | None:
@@ -184,19 +193,35 @@ def _starts(
             yield np.clip((1.0 - blend) * x0 + blend * rand, lo, hi)
 
 
-def _status(ev: Evaluation, run: Run, max_iterations: int) -> str:
-    """The :data:`posture.result.STATUSES` key of the best run and its evaluation."""
-    if not hard_reached(ev):
-        return "infeasible"
-    if run.success or run.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-        return "converged"
-    if run.status == "Maximum_Iterations_Exceeded" or run.iterations >= max_iterations:
-        return "max_iterations"
-    if run.status in ("Search_Direction_Becomes_Too_Small", "Restoration_Failed"):
-        return "no_descent"
-    if run.status == "User_Requested_Stop":  # stalled on a kink (IterateMonitor)
-        return "no_descent"
-    return "failed"
+#: IPOPT return statuses that are errors (``failed`` unless the posture verifies).
+ERROR_STATUSES = frozenset(
+    {
+        "Diverging_Iterates",
+        "Error_In_Step_Computation",
+        "Insufficient_Memory",
+        "Internal_Error",
+        "Invalid_Number_Detected",
+        "Invalid_Option",
+        "Invalid_Problem_Definition",
+        "NonIpopt_Exception_Thrown",
+        "Not_Enough_Degrees_Of_Freedom",
+        "Unrecoverable_Exception",
+        "unknown",
+    }
+)
+#: IPOPT return statuses of a run stopped by the time limit.
+TIME_STATUSES = frozenset({"Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"})
+
+
+def _status(ev: Evaluation, run: Run, check: optimality.Optimality) -> str:
+    """The :data:`posture.result.STATUSES` key of the best run, checked at its posture.
+
+    IPOPT's own return status (``info["stop"]``) only tells whether the budget ran out or
+    the run failed (:func:`posture.solvers.optimality.final_status`).
+    """
+    timed_out = budget.expired() or run.status in TIME_STATUSES
+    error = run.status in ERROR_STATUSES
+    return optimality.final_status(check, hard_reached(ev), timed_out=timed_out, error=error)
 
 
 def ipopt_result(
@@ -206,6 +231,7 @@ def ipopt_result(
     time_s: float,
     status: str,
     info: dict[str, Any],
+    optimality: float = float("nan"),
 ) -> Result:
     """The :class:`~posture.result.Result` of method ``"ipopt"`` for an evaluated posture."""
     return Result.from_evaluation(
@@ -216,6 +242,7 @@ def ipopt_result(
         status=status,
         method="ipopt",
         info=info,
+        optimality=optimality,
     )
 
 
@@ -355,7 +382,7 @@ def solve_once(
             if not rank(task, nlp.full(clearing.x, q0))[0]:
                 start = clearing.x
         runs.append(record(full.run(nlp, start, p, extra)))
-        if not state:
+        if not state and not budget.expired():
             # x0 keeps the links on the side of the obstacles they start on; a blend of x0
             # towards a seeded random posture is a third basin (docs/design/ipopt.md).
             runs.append(record(full.run(nlp, x0, p, extra)))
@@ -379,6 +406,8 @@ def solve_once(
             free = record(st.constrained(obstacles=False).run(nlp, x0, p))
             total, x0 = free.iterations, free.x
         for bounded in (False, True):
+            if bounded and budget.expired():
+                break
             nested = nested_problem(st, bounded)
             nested.reset(p)
             lbx, ubx = nlp.bounds()

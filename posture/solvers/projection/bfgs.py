@@ -30,6 +30,7 @@ from typing import Literal
 import numpy as np
 
 from posture.exceptions import InvalidInput, SolverError
+from posture.solvers.budget import expired
 from posture.solvers.projection.constraints import (
     KIND_EQ,
     KIND_FIXED,
@@ -468,5 +469,5 @@ def minimize_restarted(
         restarts += 1
         x = res.x
         known = (res.fun, res.grad)
-        if res.status != "max_iterations" or total >= budget:
+        if res.status != "max_iterations" or total >= budget or expired():
             return RestartedResult(res, total, restarts)

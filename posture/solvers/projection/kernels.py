@@ -827,7 +827,7 @@ def _estimate_multipliers(x, lo, hi, model, goals, quad, work, lam):  # noqa: AN
         )
         for a in range(3):
             for v in range(n):
-                held = (x[v] <= lo[v] and g[v] > 0.0) or (x[v] >= hi[v] and g[v] < 0.0)
+                held = x[v] <= lo[v] or x[v] >= hi[v]
                 rows[count + a, v] = 0.0 if held else jac[a, v]
         count += 3
     normal = np.zeros((count, count))

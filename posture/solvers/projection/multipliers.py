@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from posture.solvers.budget import expired
 from posture.solvers.projection import kernels
 from posture.solvers.projection.bfgs import BFGSOptions, minimize_restarted
 from posture.solvers.projection.constraints import LinearConstraints
@@ -221,6 +222,8 @@ def method_of_multipliers(
                 evaluations=merit.evaluations,
                 violation=worst,
             )
+        if expired():  # the solve's time budget: the least violating point so far
+            break
         prev_ball, prev_ang = _update_multipliers(merit, balls, ang, opt, prev_ball, prev_ang)
         if max(merit.mu_ball, merit.mu_ang) > opt.max_penalty:
             break

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from posture.solvers.budget import expired
+
 #: :func:`projected_newton` stops (``no_descent``) when the merit fell by less than
 #: STALL_DECREASE (1 + |f|) over the last STALL_WINDOW iterations.
 STALL_WINDOW = 10
@@ -29,7 +31,7 @@ class NewtonResult:
         x: Final variables, (n,).
         f: Merit value at x.
         g: Merit gradient at x, (n,).
-        status: ``kkt``, ``max_iterations`` or ``no_descent``.
+        status: ``kkt``, ``max_iterations``, ``no_descent`` or ``time_limit``.
         iterations: Iterations (Step 3 passes).
         evaluations: Merit evaluations.
     """
@@ -126,6 +128,9 @@ def projected_newton(
             status = "kkt"
             break
         if it >= max_iterations:
+            break
+        if expired():  # the solve's time budget (posture.solvers.budget)
+            status = "time_limit"
             break
         eps = min(1e-3, pgn)
         binding = ((x <= lo + eps) & (g > 0.0)) | ((x >= hi - eps) & (g < 0.0))

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from posture.solvers.options import SolverOptions, choice, integer, number
+from posture.solvers.options import TIME_LIMIT, SolverOptions, choice, integer, number
 from posture.task import STRATEGIES
 
 #: Metrics of the inner solves off the fused path: ``newton`` (projected Newton on the
@@ -26,6 +26,9 @@ class ProjectionOptions(SolverOptions):
         seed: Seed of the ``multistart`` starts, >= 0.
         gtol: Kuhn-Tucker tolerance on the projected gradient, > 0.
         metric: Metric of the inner solves off the fused path (:data:`METRICS`).
+        time_limit: Wall-time budget of the solve [s], > 0: the starts and the Python
+            loops stop once it has passed and the best posture so far is returned
+            (status ``time_limit`` unless it is verified optimal).
     """
 
     strategy: str = choice("local", STRATEGIES["projection"])
@@ -34,6 +37,7 @@ class ProjectionOptions(SolverOptions):
     seed: int = integer(0, minimum=0)
     gtol: float = number(1e-7, positive=True)
     metric: Literal["newton", "bfgs"] = choice("newton", METRICS)
+    time_limit: float = number(TIME_LIMIT, positive=True)
 
 
 __all__ = ["METRICS", "ProjectionOptions"]

@@ -28,6 +28,7 @@ import numpy as np
 
 from posture.goals import PositionGoal
 from posture.result import Result
+from posture.solvers import budget, optimality
 from posture.solvers.projection.bfgs import BFGSOptions, minimize_restarted
 from posture.solvers.projection.constraints import LinearConstraints
 from posture.solvers.projection.merit import (
@@ -263,12 +264,20 @@ def solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions = _D
     Args:
         task: The task.
         q0: Start posture (nq,), within limits (a warm start when it is a previous solution).
-        options: Strategy, iteration budget, starts, seed, tolerance and metric.
+        options: Strategy, iteration budget, starts, seed, tolerance, metric and time limit.
 
     Returns:
-        The :class:`Result` of the best start.
+        The :class:`Result` of the best start; its status is checked at the returned
+        posture (:func:`posture.solvers.optimality.final_status`), the inner solver's own
+        stop reason is ``info["stop"]``.
     """
     t0 = time.perf_counter()
+    with budget.time_limit(options.time_limit, t0):
+        return _solve_projection(task, q0, options, t0)
+
+
+def _solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions, t0: float) -> Result:
+    """:func:`solve_projection` within its time budget."""
     strategy, starts, seed = options.strategy, options.starts, options.seed
     max_iterations, gtol = options.max_iterations, options.gtol
     lock = evaluation_lock(task.human)
@@ -303,7 +312,7 @@ def solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions = _D
 
     tried = 0
     queue = list(candidates)
-    while queue:
+    while queue and not (tried and budget.expired()):
         x_start = queue.pop(0)
         tried += 1
         # The hardened start is a solution already: continue from it (as a warm start),
@@ -334,8 +343,11 @@ def solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions = _D
         if not queue and tried == len(candidates) and not done:
             queue = fallback()
     assert best is not None  # internal invariant: at least one start
-    (infeasible, _, _), ev, run = best
-    status = "infeasible" if infeasible else ("kkt" if run.status == "infeasible" else run.status)
+    _, ev, run = best
+    timed_out = budget.expired()
+    with lock:
+        check = optimality.measure(task, ev.q)
+    status = optimality.final_status(check, ev.feasible, timed_out=timed_out)
     return Result.from_evaluation(
         ev,
         task.human,
@@ -343,12 +355,15 @@ def solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions = _D
         time_s=time.perf_counter() - t0,
         status=status,
         method="projection",
+        optimality=check.residual,
         info={
             "evaluations": total_evaluations,
             "outer": run.outer,
             "starts": tried,
             "strategy": strategy,
             "path": run.path,
+            "stop": run.status,
+            "first_order": optimality.details(check),
             "clear": ev.clear,
             "clearances": ev.clearances,
         },
@@ -450,7 +465,9 @@ def section_library(task: Task) -> tuple[SectionLibrary, int] | None:
     per_human = _LIBRARIES.setdefault(task.human, {})
     key = _library_key(task, index)
     if key not in per_human:
-        per_human[key] = SectionLibrary(task, index)
+        # Built once and cached for every later solve: outside this solve's time budget.
+        with budget.unlimited():
+            per_human[key] = SectionLibrary(task, index)
     return per_human[key], index
 
 
