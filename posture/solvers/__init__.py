@@ -28,14 +28,16 @@ def solve(
             values.
         **options: Solver options overriding the task's: the fields of
             :class:`~posture.solvers.projection.ProjectionOptions` (``strategy``,
-            ``max_iterations``, ``starts``, ``seed``, ``gtol``, ``metric``), of
-            :class:`~posture.solvers.scipy.ScipyOptions` for ``slsqp`` and ``lbfgsb``, and
-            and of :class:`~posture.solvers.ipopt.IpoptOptions` for ``ipopt``. Each method
-            checks its own (typed, frozen) options; a name another method takes is refused.
+            ``max_iterations``, ``starts``, ``seed``, ``gtol``, ``metric``,
+            ``time_limit``), of :class:`~posture.solvers.scipy.ScipyOptions` for ``slsqp``
+            and ``lbfgsb``, and of :class:`~posture.solvers.ipopt.IpoptOptions` for
+            ``ipopt``. Each method checks its own (typed, frozen) options; a name another
+            method takes is refused. ``time_limit`` [s] bounds every method's wall time.
 
     Returns:
         The :class:`~posture.result.Result`; an unreachable goal gives ``reached=False``
-        and the best compromise, never an exception.
+        and the best compromise, never an exception. Its ``status`` and ``optimality``
+        are checked at the returned posture (:mod:`posture.solvers.optimality`).
 
     Raises:
         InvalidInput: Unknown method, bad start posture or option (the message names the

@@ -19,6 +19,7 @@ JSON_KEYS = {
     "time_s",
     "status",
     "method",
+    "optimality",
 }
 
 
@@ -27,6 +28,7 @@ def test_solve_prints_a_summary(capsys: pytest.CaptureFixture[str]) -> None:
     out = capsys.readouterr().out
     for text in ("mm", "discomfort", "right_shoulder_Z", "reached: yes", "angle [deg]"):
         assert text in out
+    assert "status: converged" in out and "optimality residual: " in out
 
 
 def test_solve_json(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
@@ -35,6 +37,7 @@ def test_solve_json(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
     assert JSON_KEYS <= set(payload)
     assert payload["reached"] is True and len(payload["q"]) == 36
     assert payload["goal_errors"][0] <= 1e-4 + 1e-9
+    assert payload["status"] == "converged" and 0.0 <= payload["optimality"] <= 1e-6
     path = tmp_path / "out.json"
     assert main(["solve", "reach_right_hand", "--json", str(path)]) == 0
     assert json.loads(path.read_text())["method"] == "projection"

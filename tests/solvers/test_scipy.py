@@ -11,6 +11,7 @@ from posture import PositionGoal, Task, solve
 from posture.costs import DiscomfortCost
 from posture.exceptions import InvalidInput
 from posture.humans import Human
+from posture.solvers.optimality import TOLERANCE
 from posture.task import LinearConstraint, catalogue_tasks
 
 
@@ -23,7 +24,12 @@ def test_catalogue_task_reaches_hard_goals(name: str) -> None:
     for detail in result.goal_details:
         if detail["hard"] and "position" in detail["errors"]:
             assert detail["errors"]["position"] <= 1e-4 + 1e-9
-    assert result.status == "converged"
+    # SLSQP's own success does not decide: the status is the check at q. mi2004_point05's
+    # SLSQP point sits 1.6 cm from a joint limit whose barrier gradient (6e4) it leaves
+    # unbalanced (objective 2087 against IPOPT's 1.515): a stalled line search.
+    expected = "stalled" if name == "mi2004_point05" else "converged"
+    assert result.status == expected, result.info["first_order"]
+    assert (result.optimality <= TOLERANCE) == (expected == "converged")
     # Only the chains moved.
     fixed = np.setdiff1d(np.arange(task.human.nq), task.active)
     np.testing.assert_array_equal(result.q[fixed], task.initial[fixed])

@@ -101,6 +101,15 @@ def test_summary_counts_and_volume(report, boundary_store):
         assert group["reached"] == len(reached)
         assert group["reached"] + group["unreached"] == 12
         assert sum(group["statuses"].values()) == 12
+        # Reached rows by status (converged against stalled) and their residuals.
+        assert sum(group["reached_statuses"].values()) == len(reached)
+        converged = [r for r in reached if r["status"] == "converged"]
+        assert group["reached_converged_fraction"] == pytest.approx(
+            len(converged) / max(1, len(reached))
+        )
+        residuals = [r["optimality"] for r in reached if r["optimality"] is not None]
+        if residuals:
+            assert group["optimality"]["max"] == pytest.approx(max(residuals))
         assert group["reachable_volume_m3"] == pytest.approx(len(reached) * 0.1**3)
         hardest = group["hardest_reachable"]
         assert len(hardest) == min(10, len(reached))
@@ -115,6 +124,7 @@ def test_summary_counts_and_volume(report, boundary_store):
     )
     md = (report.out / "summary.md").read_text()
     assert "| female_p50 | slsqp | 12/12 |" in md and "Hardest reachable" in md
+    assert "Reached targets by status" in md and "first-order residual" in md
 
 
 def test_csv_and_parquet_exports(report, boundary_store):

@@ -145,3 +145,27 @@ def test_term_columns_avoid_base_names():
         "x_y",
         "term_cost_",
     )
+
+
+def test_an_old_store_without_the_optimality_column_opens_and_resumes(tmp_path):
+    path = tmp_path / "old.sqlite"
+    with ResultStore.create(path, record()) as store:
+        store.write([row(0)])
+    # The store as an older version wrote it: no optimality column.
+    conn = sqlite3.connect(path)
+    conn.execute("ALTER TABLE results DROP COLUMN optimality")
+    conn.commit()
+    conn.close()
+    with ResultStore.open(path) as store:  # read only: the column reads as NULL
+        (old,) = store.rows()
+        assert old["optimality"] is None and old["status"] == "converged"
+    with ResultStore.create(path, record(), resume=True) as store:
+        assert store.done() == {("h", "slsqp"): {0}}
+        assert store.write([row(1, optimality=3e-9, status="stalled")]) == 1
+        rows = {r["idx"]: r for r in store.rows()}
+    assert rows[0]["optimality"] is None
+    assert rows[1]["optimality"] == 3e-9 and rows[1]["status"] == "stalled"
+    conn = sqlite3.connect(path)
+    cols = [r[1] for r in conn.execute("PRAGMA table_info(results)")]
+    conn.close()
+    assert cols.count("optimality") == 1

@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 
 import posture
+from posture.result import STATUSES
+from posture.solvers.optimality import measure
 from posture.study.runner import run_study
 from posture.study.spec import Study
+from posture.study.worker import GOOD_STATUSES
 
 from .conftest import SMALL, stored_rows, write_study
 
@@ -35,6 +38,15 @@ def test_rows_match_single_solves(resume_study_file, reference_rows):
         assert ev.cost == pytest.approx(row["cost"], rel=1e-12, abs=1e-12)
         assert ev.terms["discomfort"] == pytest.approx(row["discomfort"], rel=1e-12)
         assert ev.goal_errors[0] == pytest.approx(row["distance"], rel=1e-9)
+        # The first-order residual at the stored posture, and the status it gives.
+        check = measure(single_task, np.array(row["q"]))
+        assert row["optimality"] == pytest.approx(check.residual, rel=1e-6, abs=1e-12)
+        assert row["status"] in STATUSES
+        assert (row["status"] == "converged") == (check.optimal and row["reached"])
+
+
+def test_good_statuses_are_statuses():
+    assert set(GOOD_STATUSES) == {"converged", "stalled"} and set(GOOD_STATUSES) <= set(STATUSES)
 
 
 def test_failed_targets_are_stored_with_their_status(tmp_path, monkeypatch):

@@ -191,7 +191,7 @@ def _assert_potential_matches(term, fun, postures, human) -> int:
 
 def _assert_soft_solution(task: Task, result, reference) -> None:
     """Hard goals reached, limits held, no worse than the projection method (1e-3)."""
-    assert result.status == "converged" and result.hard_goals_reached(), result.info
+    assert result.status in ("converged", "stalled") and result.hard_goals_reached(), result.info
     assert result.limits_held(tol=0.0)
     assert result.objective == pytest.approx(task.evaluate(result.q).objective, rel=1e-12)
     assert result.objective <= reference.objective * (1 + 1e-3), result.info

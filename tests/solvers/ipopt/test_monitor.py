@@ -31,6 +31,6 @@ def test_a_run_stalled_on_a_distance_kink_returns_its_best_iterate(tmp_path) -> 
     stalled = [run for run in runs if run["status"] == "User_Requested_Stop"]
     assert stalled and all(run["iterations"] < 200 for run in stalled)
     assert result.hard_goals_reached() and result.limits_held(tol=0.0)
-    assert result.status in ("converged", "no_descent")
+    assert result.status in ("converged", "stalled")
     reference = solve(task, method="projection")
     assert result.objective <= reference.objective * (1 + 1e-3)

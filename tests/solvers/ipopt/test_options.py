@@ -48,6 +48,7 @@ def test_defaults_and_names_are_those_of_the_solver() -> None:
         "hessian",
         "compile",
         "linear_solver",
+        "time_limit",
         "initial_guess",
         "print_level",
         "ipopt_options",

@@ -206,6 +206,10 @@ def test_a_weighted_potential_term_and_the_pure_barrier(rho_min: float, full_bod
     assert "Invalid_Number_Detected" not in {run["status"] for run in phases}
     assert 0.0 < result.terms["obstacle"] < 1.0
     _assert_soft_solution(task, result, solve(task, method="projection"))
+    # With the pure barrier IPOPT's point leaves a joint 1.2e-4 rad short of the limit
+    # its gradient presses it into (the check at q says stalled); with rho_min > 0 it
+    # verifies.
+    assert rho_min == 0.0 or result.status == "converged", result.info["first_order"]
 
 
 @pytest.mark.parametrize("strategy", ["weighted", "feasibility_first", "nested"])

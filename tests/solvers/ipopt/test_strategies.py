@@ -52,7 +52,10 @@ def test_each_strategy_reaches_reachable_targets(strategy: str, full_body, targe
         if strategy == "weighted":
             assert error <= WEIGHTED_TOLERANCE
         else:
-            assert result.reached and result.status == "converged", result.info
+            # nested: y*(z) reaches the target exactly, not the best point of the
+            # tolerance ball (see test_nested): feasible, stalled.
+            expected = "stalled" if strategy == "nested" else "converged"
+            assert result.reached and result.status == expected, result.info
             assert error <= 1e-4 + 1e-9
         # A local optimum: no worse than SLSQP's from the same start, up to the reach slack.
         reference = solve(task, method="slsqp")

@@ -81,7 +81,7 @@ def test_unreachable_hard_goal_is_a_compromise_not_an_error(full_body: Human) ->
 def test_zhao_badler_mode_bar_out_of_reach() -> None:
     task = Task.from_toml("zb1989_fig5")
     result = solve(task, method="projection")
-    assert not result.reached and result.status == "kkt"
+    assert not result.reached and result.status == "converged"
     assert result.goal_errors[0] == pytest.approx(result.goal_errors[1], rel=1e-4)
     # Kuhn-Tucker: the projected gradient of the potential sum vanishes.
     _, grad = task.objective(result.q)
@@ -279,7 +279,8 @@ def test_soft_obstacle_result_keeps_the_links_out() -> None:
 
     task = Task.from_toml("reach_under_table")
     soft = task.replace(obstacles=tuple(dataclasses.replace(o, hard=False) for o in task.obstacles))
-    result = solve(soft, method="projection")
+    # Five starts, 2-4 s on the loaded 2-core machine: a budget that does not cut them.
+    result = solve(soft, method="projection", time_limit=60.0)
     assert result.reached and result.limits_held(tol=0.0)
     (term,) = [t for t in soft.bound_costs if isinstance(t, ObstaclePotential)]
     for obstacle in soft.obstacles:

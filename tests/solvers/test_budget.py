@@ -1,0 +1,40 @@
+"""The time budget of a solve (posture.solvers.budget)."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+from posture.solvers import budget
+
+
+def test_deadline_nesting_and_unlimited() -> None:
+    assert not budget.expired() and budget.remaining() == math.inf
+    with budget.time_limit(10.0) as outer:
+        assert 9.0 < budget.remaining() <= 10.0
+        with budget.time_limit(100.0) as inner:
+            assert inner == outer  # an inner budget never extends the outer one
+        with budget.time_limit(1e-9):
+            time.sleep(1e-4)
+            assert budget.expired() and budget.remaining() < 0.0
+            with budget.unlimited():
+                assert not budget.expired()
+            assert budget.expired()
+        assert not budget.expired()
+    assert budget.remaining() == math.inf
+
+
+def test_threads_keep_their_own_deadline() -> None:
+    seen = []
+
+    def other() -> None:
+        seen.append(budget.expired())
+
+    with budget.time_limit(1e-9):
+        time.sleep(1e-4)
+        thread = threading.Thread(target=other)
+        thread.start()
+        thread.join()
+        assert budget.expired()
+    assert seen == [False]
