@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from posture.goals import Goal
+from posture.jit import jit as _jit
 from posture.task import Task
 
 __all__ = [
@@ -136,14 +137,13 @@ def measure(task: Task, q: np.ndarray) -> Optimality:
     lo, hi = human.lower[active], human.upper[active]
     kin = task.kinematics(q)
     _, grad_full = task.objective_at(kin)
-    grad = np.asarray(grad_full, dtype=float)[active]
+    grad = np.ascontiguousarray(grad_full[active], dtype=float)
     if not (math.isfinite(float(grad.sum())) and math.isfinite(float(x.sum()))):
         return Optimality(math.nan, math.inf, False, math.nan, 0, math.inf)
-    scale = max(1.0, float(np.abs(grad).max())) if grad.size else 1.0
-    rows = _Rows(x.size)
     violation = 0.0
     holds = True
-    balls = []  # (normal column, first tangent column, tangent basis (k, k-1), radius, tol)
+    ball_d, ball_r, ball_tol = [], [], []  # hard ball goals: J_r^T (n, k), r (k,), tolerance
+    rows, free = [], []  # other active rows: gradients (n, c), multiplier sign free
     for goal in task.hard_goals:
         tolerances = goal.tolerances()
         if type(goal).constraints is Goal.constraints:
@@ -152,19 +152,17 @@ def measure(task: Task, q: np.ndarray) -> Optimality:
             radius = math.sqrt(float(r @ r))
             errors = {"position": radius} if len(tolerances) == 1 else goal.errors(kin)
             if radius >= GOAL_ACTIVE * goal.tolerance:
-                d = np.asarray(goal.jacobian(kin), dtype=float)[:, active]
-                frame = _frame(r / radius)  # (k, k): u, then the tangents
-                columns = d.T @ frame
-                normal = rows.add(columns[:, :1], free=False)
-                first = rows.add(columns[:, 1:], free=True, penalised=True)
-                balls.append((normal, first, frame[:, 1:], radius, goal.tolerance))
+                ball_d.append(goal.jacobian(kin)[:, active].T)
+                ball_r.append(r)
+                ball_tol.append(goal.tolerance)
         else:
             errors = goal.errors(kin)
             values, jac = goal.constraints(kin)
             ratio = np.sqrt(np.maximum(0.0, np.asarray(values, dtype=float) + 1.0))
             keep = ratio >= GOAL_ACTIVE  # error / tolerance
             if keep.any():
-                rows.add(np.asarray(jac, dtype=float)[keep][:, active].T, free=False)
+                rows.append(np.asarray(jac, dtype=float)[keep][:, active].T)
+                free.append(np.zeros(int(keep.sum()), dtype=bool))
         for key, err in errors.items():
             violation = max(violation, (err - tolerances[key]) / tolerances[key])
             holds = holds and err <= tolerances[key] + 1e-9  # Goal.reached's slack
@@ -173,116 +171,241 @@ def measure(task: Task, q: np.ndarray) -> Optimality:
         g, jac = clearance.constraints(kin)
         keep = np.asarray(g, dtype=float) >= -CLEARANCE_ACTIVE
         if keep.any():
-            rows.add(np.asarray(jac, dtype=float)[keep][:, active].T, free=False)
+            rows.append(np.asarray(jac, dtype=float)[keep][:, active].T)
+            free.append(np.zeros(int(keep.sum()), dtype=bool))
         if g.size:
             violation = max(violation, float(g.max()))
         holds = holds and clearance.satisfied(kin)
     a_eq, b_eq, a_in, b_in = task.linear
     if a_eq.shape[0]:
         worst = float(np.abs(a_eq @ q - b_eq).max())
-        rows.add(a_eq[:, active].T, free=True)
+        rows.append(a_eq[:, active].T)
+        free.append(np.ones(a_eq.shape[0], dtype=bool))
         violation = max(violation, worst)
         holds = holds and worst <= LINEAR_SLACK
     if a_in.shape[0]:
         r = a_in @ q - b_in
         keep = r >= -LINEAR_ACTIVE
         if keep.any():
-            rows.add(a_in[keep][:, active].T, free=False)
+            rows.append(a_in[keep][:, active].T)
+            free.append(np.zeros(int(keep.sum()), dtype=bool))
         worst = float(r.max())
         violation = max(violation, worst)
         holds = holds and worst <= LINEAR_SLACK
     below, above = float((lo - x).max(initial=0.0)), float((x - hi).max(initial=0.0))
     violation = max(violation, below, above)
     holds = holds and max(below, above) <= 1e-9
-    constraints = rows.count
-    # Bounds within the residual's reach: their columns help the estimate of the others.
-    band = TOLERANCE * scale
-    eye = np.eye(x.size)
-    at_lower, at_upper = x - lo <= band, hi - x <= band
-    if at_lower.any():
-        rows.add(-eye[:, at_lower], free=False)
-    if at_upper.any():
-        rows.add(eye[:, at_upper], free=False)
-    basis, lam = rows.multipliers(-grad)  # of the unnormalised columns
-    lagrangian = grad + basis[:, :constraints] @ lam[:constraints]
-    pg = np.minimum(np.maximum(x - lagrangian, lo), hi) - x
-    residual = float(np.abs(pg).max()) / scale if pg.size else 0.0
+    n = x.size
+    residual, shift, count = _first_order(
+        grad,
+        np.ascontiguousarray(x),
+        np.ascontiguousarray(lo),
+        np.ascontiguousarray(hi),
+        np.ascontiguousarray(np.hstack(ball_d)) if ball_d else np.zeros((n, 0)),
+        np.concatenate(ball_r) if ball_r else np.zeros(0),
+        np.array([r.size for r in ball_r], dtype=np.int64),
+        np.array(ball_tol, dtype=float),
+        np.ascontiguousarray(np.hstack(rows)) if rows else np.zeros((n, 0)),
+        np.concatenate(free) if free else np.zeros(0, dtype=np.bool_),
+        TOLERANCE,
+        PENALTY,
+    )
+    scale = max(1.0, float(np.abs(grad).max())) if n else 1.0
+    return Optimality(residual, max(0.0, violation), bool(holds), scale, int(count), shift)
+
+
+@_jit
+def _first_order(grad, x, lo, hi, ball_d, ball_r, ball_k, ball_tol, rows, free, tol, penalty):  # noqa: ANN001, ANN202
+    """The residual, the target shift and the number of active columns (module docstring).
+
+    Columns: per ball goal J_r^T u (multiplier >= 0) and J_r^T t_j for the tangents t_j of
+    the Householder frame of u = r / ||r|| (free, with Tikhonov rows ``penalty``), then
+    ``rows`` (>= 0 unless ``free``), then the bounds within ``tol * scale`` of x (>= 0).
+    """
+    n = x.shape[0]
+    scale = 1.0
+    for i in range(n):
+        scale = max(scale, abs(grad[i]))
+    band = tol * scale
+    n_ball = ball_d.shape[1]
+    n_rows = rows.shape[1]
+    n_bounds = 0
+    for i in range(n):
+        if x[i] - lo[i] <= band:
+            n_bounds += 1
+        if hi[i] - x[i] <= band:
+            n_bounds += 1
+    k = n_ball + n_rows + n_bounds
+    basis = np.zeros((n, k))
+    signed = np.ones(k, dtype=np.bool_)  # multiplier >= 0
+    tangent = np.zeros(k, dtype=np.bool_)
+    start = 0
+    for b in range(ball_k.shape[0]):
+        m = ball_k[b]
+        r = ball_r[start : start + m]
+        radius = math.sqrt(np.sum(r * r))
+        # Householder: H = I - 2 v v^T / v^T v with v = u + sign(u_0) e_0 maps e_0 to
+        # -sign(u_0) u; its other columns are orthonormal tangents of u.
+        v = r / radius
+        sign = 1.0 if v[0] >= 0.0 else -1.0
+        v[0] += sign
+        vv = np.sum(v * v)
+        for j in range(m):
+            col = start + j
+            if j == 0:
+                frame = r / radius
+            else:
+                frame = -2.0 * v[j] / vv * v
+                frame[j] += 1.0
+            for i in range(n):
+                s = 0.0
+                for a in range(m):
+                    s += ball_d[i, start + a] * frame[a]
+                basis[i, col] = s
+            if j > 0:
+                signed[col] = False
+                tangent[col] = True
+        start += m
+    for c in range(n_rows):
+        for i in range(n):
+            basis[i, n_ball + c] = rows[i, c]
+        signed[n_ball + c] = not free[c]
+    c = n_ball + n_rows
+    for i in range(n):
+        if x[i] - lo[i] <= band:
+            basis[i, c] = -1.0
+            c += 1
+        if hi[i] - x[i] <= band:
+            basis[i, c] = 1.0
+            c += 1
+    # Unit columns (zero ones dropped), Tikhonov rows on the tangents, then the fit.
+    norms = np.zeros(k)
+    count = 0
+    for j in range(k):
+        norms[j] = math.sqrt(np.sum(basis[:, j] ** 2))
+    top = 0.0
+    for j in range(k):
+        top = max(top, norms[j])
+    use = np.zeros(k, dtype=np.bool_)
+    for j in range(k):
+        use[j] = norms[j] > 1e-12 * max(1.0, top)
+        if use[j]:
+            count += 1
+    idx = np.flatnonzero(use)
+    n_tan = 0
+    for j in idx:
+        if tangent[j]:
+            n_tan += 1
+    a = np.zeros((n + n_tan, idx.size))
+    rhs = np.zeros(n + n_tan)
+    for i in range(n):
+        rhs[i] = -grad[i]
+    t = 0
+    for col in range(idx.size):
+        j = idx[col]
+        for i in range(n):
+            a[i, col] = basis[i, j] / norms[j]
+        if tangent[j]:
+            a[n + t, col] = penalty
+            t += 1
+    lam_used = _nnls(a, rhs, signed[idx])
+    lam = np.zeros(k)
+    for col in range(idx.size):
+        lam[idx[col]] = lam_used[col] / norms[idx[col]]
+    # The Lagrangian's gradient without the bounds, projected onto the box.
+    residual = 0.0
+    for i in range(n):
+        g = grad[i]
+        for j in range(n_ball + n_rows):
+            g += basis[i, j] * lam[j]
+        p = min(max(x[i] - g, lo[i]), hi[i]) - x[i]
+        residual = max(residual, abs(p))
+    residual /= scale
+    # Target shift of each ball goal whose tangential multipliers matter.
     shift = 0.0
-    for normal, first, tangents, radius, tolerance in balls:
-        k = tangents.shape[1]
-        part = basis[:, first : first + k] @ lam[first : first + k]
-        if float(np.abs(part).max(initial=0.0)) <= TOLERANCE * scale:
-            continue  # the tangential multipliers are within the residual's tolerance
-        # The multiplier vector on r, nu = nu_u u + T nu_t, and |u - nu / |nu||.
-        nu_u, nu_t = float(lam[normal]), lam[first : first + k]
-        tangential = float(nu_t @ nu_t)
-        norm = math.sqrt(nu_u**2 + tangential)
-        gap = math.sqrt((1.0 - nu_u / norm) ** 2 + tangential / norm**2)
-        shift = max(shift, radius * gap / tolerance)
-    active_rows = int(np.count_nonzero(np.abs(basis).max(axis=0) > 0.0)) if basis.size else 0
-    return Optimality(residual, max(0.0, violation), bool(holds), scale, active_rows, shift)
+    start = 0
+    for b in range(ball_k.shape[0]):
+        m = ball_k[b]
+        r = ball_r[start : start + m]
+        radius = math.sqrt(np.sum(r * r))
+        part = 0.0
+        for i in range(n):
+            s = 0.0
+            for j in range(1, m):
+                s += basis[i, start + j] * lam[start + j]
+            part = max(part, abs(s))
+        if part > tol * scale:
+            nu_u = lam[start]
+            tangential = 0.0
+            for j in range(1, m):
+                tangential += lam[start + j] ** 2
+            norm = math.sqrt(nu_u * nu_u + tangential)
+            gap = math.sqrt((1.0 - nu_u / norm) ** 2 + tangential / norm**2)
+            shift = max(shift, radius * gap / ball_tol[b])
+        start += m
+    return residual, shift, count
 
 
-def _frame(u: np.ndarray) -> np.ndarray:
-    """An orthonormal basis (k, k) whose first column is the unit vector u (Householder)."""
-    k = u.size
-    v = u.copy()
-    v[0] += 1.0 if u[0] >= 0.0 else -1.0
-    h = np.eye(k) - (2.0 / float(v @ v)) * np.outer(v, v)
-    h[:, 0] = u  # the reflection maps e_0 to -sign(u_0) u
-    return h
+@_jit
+def _nnls(a, b, signed):  # noqa: ANN001, ANN202
+    """Min ||a x - b||_2 s.t. x_j >= 0 where ``signed`` (Lawson and Hanson), (k,).
 
-
-class _Rows:
-    """The active constraint gradients over x (columns), each with its sign rule."""
-
-    def __init__(self, n: int) -> None:
-        self.blocks: list[np.ndarray] = []
-        self.free: list[bool] = []
-        self.penalised: list[bool] = []
-        self.count = 0
-        self.n = n
-
-    def add(self, columns: np.ndarray, free: bool, penalised: bool = False) -> int:
-        """Append columns (n, c) (multipliers >= 0 unless ``free``); the first's index.
-
-        ``penalised``: their multipliers are kept small (:data:`PENALTY`) where other
-        columns can do their work (a ball goal's tangential multipliers, see
-        :func:`measure`).
-        """
-        first = self.count
-        self.blocks.append(columns)
-        c = columns.shape[1]
-        self.free += [free] * c
-        self.penalised += [penalised] * c
-        self.count += c
-        return first
-
-    def multipliers(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The columns (n, k) and the multipliers (k,) of min ||N lambda - target||_2."""
-        if not self.count:
-            return np.zeros((self.n, 0)), np.zeros(0)
-        basis = self.blocks[0] if len(self.blocks) == 1 else np.hstack(self.blocks)
-        norms = np.sqrt((basis * basis).sum(axis=0))
-        top = float(norms.max())
-        usable = norms > 1e-12 * max(1.0, top)
-        lam = np.zeros(self.count)
-        if top == 0.0:
-            return basis, lam
-        a = basis[:, usable] / norms[usable]
-        rhs = target
-        penalised = np.flatnonzero(np.array(self.penalised)[usable])
-        if penalised.size:
-            # Tikhonov rows on the penalised columns: among equally good fits (a plane
-            # goal's row in a line goal's span, a bound's), the one without them. Solved
-            # as least squares (not normal equations: such fits make the Gram matrix
-            # singular but for PENALTY^2).
-            extra = np.zeros((penalised.size, a.shape[1]))
-            extra[np.arange(penalised.size), penalised] = PENALTY
-            a = np.vstack([a, extra])
-            rhs = np.concatenate([target, np.zeros(penalised.size)])
-        lam[usable] = nnls(a, rhs, np.array(self.free)[usable]) / norms[usable]
-        return basis, lam
+    First the unconstrained least squares, kept when it has the signs; the unsigned entries
+    stay in the passive set.
+    """
+    k = a.shape[1]
+    if k == 0:
+        return np.zeros(0)
+    x = np.linalg.lstsq(a, b)[0]
+    ok = True
+    for j in range(k):
+        if signed[j] and x[j] < 0.0:
+            ok = False
+    if ok:
+        return x
+    passive = ~signed
+    x = np.zeros(k)
+    if passive.any():
+        idx = np.flatnonzero(passive)
+        sol = np.linalg.lstsq(np.ascontiguousarray(a[:, idx]), b)[0]
+        for c in range(idx.size):
+            x[idx[c]] = sol[c]
+    top = 1.0
+    for j in range(k):
+        for i in range(a.shape[0]):
+            top = max(top, abs(a[i, j]))
+    bmax = 1.0
+    for i in range(b.shape[0]):
+        bmax = max(bmax, abs(b[i]))
+    tol = 1e-12 * top * bmax
+    for _ in range(3 * k + 10):
+        w = a.T @ (b - a @ x)
+        best, pick = tol, -1
+        for j in range(k):
+            if not passive[j] and w[j] > best:
+                best, pick = w[j], j
+        if pick < 0:
+            break
+        passive[pick] = True
+        for _ in range(k + 1):
+            idx = np.flatnonzero(passive)
+            sol = np.linalg.lstsq(np.ascontiguousarray(a[:, idx]), b)[0]
+            z = np.zeros(k)
+            for c in range(idx.size):
+                z[idx[c]] = sol[c]
+            alpha = np.inf
+            for j in idx:
+                if signed[j] and z[j] <= 0.0:
+                    alpha = min(alpha, x[j] / (x[j] - z[j]))
+            if alpha == np.inf:
+                x = z
+                break
+            x = x + alpha * (z - x)
+            for j in range(k):
+                if signed[j] and x[j] <= 1e-15:
+                    passive[j] = False
+                    x[j] = 0.0
+    return x
 
 
 def nnls(a: np.ndarray, b: np.ndarray, free: np.ndarray | None = None) -> np.ndarray:
@@ -300,33 +423,9 @@ def nnls(a: np.ndarray, b: np.ndarray, free: np.ndarray | None = None) -> np.nda
         x, (k,).
     """
     k = a.shape[1]
-    free = np.zeros(k, dtype=bool) if free is None else np.asarray(free, dtype=bool)
-    x = np.linalg.lstsq(a, b, rcond=None)[0]
-    if (x[~free] >= 0.0).all():
-        return x
-    passive = free.copy()
-    x = np.zeros(k)
-    if passive.any():
-        x[passive] = np.linalg.lstsq(a[:, passive], b, rcond=None)[0]
-    tol = 1e-12 * max(1.0, float(np.abs(a).max())) * max(1.0, float(np.abs(b).max()))
-    for _ in range(3 * k + 10):
-        w = a.T @ (b - a @ x)
-        candidates = ~passive & (w > tol)
-        if not candidates.any():
-            break
-        passive[int(np.argmax(np.where(candidates, w, -np.inf)))] = True
-        for _ in range(k + 1):
-            z = np.zeros(k)
-            z[passive] = np.linalg.lstsq(a[:, passive], b, rcond=None)[0]
-            bad = passive & ~free & (z <= 0.0)
-            if not bad.any():
-                x = z
-                break
-            alpha = float(np.min(x[bad] / (x[bad] - z[bad])))
-            x = x + alpha * (z - x)
-            passive &= free | (x > 1e-15)
-            x[~passive] = 0.0
-    return x
+    signed = np.ones(k, dtype=np.bool_) if free is None else ~np.asarray(free, dtype=np.bool_)
+    a = np.ascontiguousarray(a, dtype=float)
+    return _nnls(a, np.ascontiguousarray(b, dtype=float), signed)
 
 
 def final_status(
