@@ -1,12 +1,15 @@
 """The time budget of a solve: a deadline the solvers' Python loops check between steps.
 
-:func:`time_limit` sets the deadline of the code it wraps (the current thread's context,
-so concurrent solves in threads keep their own); a solve started inside another's budget
-keeps the earlier deadline. The loops that run in Python (projected Newton, the method of
-multipliers, the BFGS projection method, the starts of every strategy, IPOPT's runs and
-SciPy's iterations) call :func:`expired` between iterations and return their best point
-so far when it is true; the fused numba kernels are bounded by their iteration caps
-instead (``docs/design/projection.md``, "Statuses").
+The budget is CPU time of the solving thread (:data:`clock`, ``time.thread_time``): on an
+idle machine the wall time of a solve, on a shared one (five agents on two cores stretched
+wall times four- to fivefold) a budget that does not shrink with the other processes' load,
+so that a status does not depend on them. :func:`time_limit` sets the deadline of the code
+it wraps (the current thread's context, so concurrent solves in threads keep their own); a
+solve started inside another's budget keeps the earlier deadline. The loops that run in
+Python (projected Newton, the method of multipliers, the BFGS projection method, the starts
+of every strategy, IPOPT's runs and SciPy's iterations) call :func:`expired` between
+iterations and return their best point so far when it is true; the fused numba kernels are
+bounded by their iteration caps instead (``docs/design/projection.md``, "Statuses").
 """
 
 from __future__ import annotations
@@ -17,7 +20,10 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-__all__ = ["expired", "remaining", "time_limit", "unlimited"]
+__all__ = ["clock", "expired", "remaining", "time_limit", "unlimited"]
+
+#: The budget's clock [s]: CPU time of the calling thread.
+clock = time.thread_time
 
 _DEADLINE: contextvars.ContextVar[float] = contextvars.ContextVar(
     "posture_deadline", default=math.inf
@@ -29,14 +35,15 @@ def time_limit(seconds: float, start: float | None = None) -> Iterator[float]:
     """Run the body with a deadline ``seconds`` after ``start`` (default: now).
 
     Args:
-        seconds: The budget [s], > 0 (``math.inf``: none beyond an enclosing one).
-        start: ``time.perf_counter()`` at which the budget began.
+        seconds: The budget [s] of :data:`clock`, > 0 (``math.inf``: none beyond an
+            enclosing one).
+        start: :data:`clock` at which the budget began.
 
     Yields:
-        The deadline in ``time.perf_counter()`` seconds (the earlier of this one and an
-        enclosing one).
+        The deadline in :data:`clock` seconds (the earlier of this one and an enclosing
+        one).
     """
-    begin = time.perf_counter() if start is None else start
+    begin = clock() if start is None else start
     deadline = min(_DEADLINE.get(), begin + seconds)
     token = _DEADLINE.set(deadline)
     try:
@@ -58,10 +65,10 @@ def unlimited() -> Iterator[None]:
 def expired() -> bool:
     """Whether the current deadline has passed."""
     deadline = _DEADLINE.get()
-    return deadline != math.inf and time.perf_counter() > deadline
+    return deadline != math.inf and clock() > deadline
 
 
 def remaining() -> float:
     """Seconds left before the current deadline (``math.inf`` without one; may be < 0)."""
     deadline = _DEADLINE.get()
-    return math.inf if deadline == math.inf else deadline - time.perf_counter()
+    return math.inf if deadline == math.inf else deadline - clock()

@@ -19,12 +19,12 @@ from posture.exceptions import InvalidInput
 
 T = TypeVar("T", bound="SolverOptions")
 
-#: Default ``time_limit`` of a ``projection`` solve [s]: about three times its slowest
-#: catalogue solve on the loaded 2-core machine, first call of a process included
+#: Default ``time_limit`` of a ``projection`` solve [s of CPU time]: its slowest catalogue
+#: solve takes 1.2 s, the first of a process (loading kernels), 0.25 s after
 #: (``docs/design/projection.md``, "Statuses").
-TIME_LIMIT = 5.0
-#: Default ``time_limit`` of the reference solvers, ``ipopt``, ``slsqp`` and ``lbfgsb`` [s]:
-#: their obstacle and two-hand catalogue solves take 1-6 s there.
+TIME_LIMIT = 2.0
+#: Default ``time_limit`` of the reference solvers, ``ipopt``, ``slsqp`` and ``lbfgsb`` [s of
+#: CPU time]: their slowest catalogue solves take 2.1-2.3 s.
 PEER_TIME_LIMIT = 10.0
 
 #: A field check: (value, field path) -> the checked value, or raises InvalidInput.

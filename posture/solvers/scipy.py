@@ -34,7 +34,8 @@ class ScipyOptions(SolverOptions):
         max_iterations: Most iterations of each SciPy run, >= 1.
         starts: Starts of SLSQP with hard goals (the first is q0), >= 1; unused by L-BFGS-B.
         seed: Seed of the extra starts, >= 0.
-        time_limit: Wall-time budget of the solve [s], > 0: SciPy stops at the first
+        time_limit: CPU-time budget of the solve [s] (:mod:`posture.solvers.budget`),
+            > 0: SciPy stops at the first
             iteration after it (a callback), no further phase or start begins, and the best
             posture so far is returned (status ``time_limit`` unless verified optimal).
     """

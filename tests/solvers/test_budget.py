@@ -9,6 +9,21 @@ import time
 from posture.solvers import budget
 
 
+def _spin(seconds: float) -> None:
+    """Use CPU time (the budget's clock; a sleep would not)."""
+    end = budget.clock() + seconds
+    while budget.clock() < end:
+        pass
+
+
+def test_the_clock_is_the_threads_cpu_time() -> None:
+    start = budget.clock()
+    time.sleep(0.05)
+    assert budget.clock() - start < 0.04  # sleeping costs no CPU time
+    _spin(0.01)
+    assert budget.clock() - start >= 0.01
+
+
 def test_deadline_nesting_and_unlimited() -> None:
     assert not budget.expired() and budget.remaining() == math.inf
     with budget.time_limit(10.0) as outer:
@@ -16,7 +31,7 @@ def test_deadline_nesting_and_unlimited() -> None:
         with budget.time_limit(100.0) as inner:
             assert inner == outer  # an inner budget never extends the outer one
         with budget.time_limit(1e-9):
-            time.sleep(1e-4)
+            _spin(1e-4)
             assert budget.expired() and budget.remaining() < 0.0
             with budget.unlimited():
                 assert not budget.expired()
@@ -32,7 +47,7 @@ def test_threads_keep_their_own_deadline() -> None:
         seen.append(budget.expired())
 
     with budget.time_limit(1e-9):
-        time.sleep(1e-4)
+        _spin(1e-4)
         thread = threading.Thread(target=other)
         thread.start()
         thread.join()

@@ -141,10 +141,10 @@ class IpoptOptions:
         warm_start: A previous :class:`~posture.result.Result` of this method (or its
             ``info["ipopt_state"]``) for a task of the same structure: its slacks and
             multipliers warm-start IPOPT; the joints still start from ``q0``.
-        time_limit: Wall-time budget of the solve [s], > 0: each IPOPT run stops at it
-            (``max_wall_time``) and no further run or start begins once it has passed;
-            the best posture so far is returned (status ``time_limit`` unless verified
-            optimal).
+        time_limit: CPU-time budget of the solve [s] (:mod:`posture.solvers.budget`), > 0:
+            each IPOPT run stops at it (``max_cpu_time``) and no further run or start
+            begins once it has passed; the best posture so far is returned (status
+            ``time_limit`` unless verified optimal).
     """
 
     strategy: str = "constrained"
@@ -329,7 +329,7 @@ def nlpsol_options(
         "ipopt.acceptable_tol": max(1e-6, options.tolerance),
         "ipopt.linear_solver": options.linear_solver,
         "ipopt.hessian_approximation": hessian or options.hessian,
-        "ipopt.max_wall_time": options.time_limit,
+        "ipopt.max_cpu_time": options.time_limit,
         **SPEED_OPTIONS,
         **(FREE_OPTIONS if free else {}),
         **(NEAR_OPTIONS if near else {}),

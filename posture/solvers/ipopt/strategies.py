@@ -105,7 +105,7 @@ def solve_ipopt(
     # This thread's NLP, and the task on this thread's twin of its human: no state shared
     # with solves in other threads.
     nlp = task_nlp(task)
-    with budget.time_limit(options.time_limit, t0):
+    with budget.time_limit(options.time_limit):
         return _solve_with(nlp, task, q0, options, t0)
 
 

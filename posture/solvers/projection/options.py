@@ -26,7 +26,8 @@ class ProjectionOptions(SolverOptions):
         seed: Seed of the ``multistart`` starts, >= 0.
         gtol: Kuhn-Tucker tolerance on the projected gradient, > 0.
         metric: Metric of the inner solves off the fused path (:data:`METRICS`).
-        time_limit: Wall-time budget of the solve [s], > 0: the starts and the Python
+        time_limit: CPU-time budget of the solve [s] (:mod:`posture.solvers.budget`),
+            > 0: the starts and the Python
             loops stop once it has passed and the best posture so far is returned
             (status ``time_limit`` unless it is verified optimal).
     """

@@ -272,7 +272,7 @@ def solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions = _D
         stop reason is ``info["stop"]``.
     """
     t0 = time.perf_counter()
-    with budget.time_limit(options.time_limit, t0):
+    with budget.time_limit(options.time_limit):
         return _solve_projection(task, q0, options, t0)
 
 
