@@ -1,29 +1,73 @@
 """The time budget of a solve: a deadline the solvers' Python loops check between steps.
 
-The budget is CPU time of the solving thread (:data:`clock`, ``time.thread_time``): on an
-idle machine the wall time of a solve, on a shared one (five agents on two cores stretched
-wall times four- to fivefold) a budget that does not shrink with the other processes' load,
-so that a status does not depend on them. :func:`time_limit` sets the deadline of the code
-it wraps (the current thread's context, so concurrent solves in threads keep their own); a
-solve started inside another's budget keeps the earlier deadline. The loops that run in
-Python (projected Newton, the method of multipliers, the BFGS projection method, the starts
-of every strategy, IPOPT's runs and SciPy's iterations) call :func:`expired` between
-iterations and return their best point so far when it is true; the fused numba kernels are
-bounded by their iteration caps instead (``docs/design/projection.md``, "Statuses").
+The budget is CPU time of the solving thread without numba's compiles and cache loads
+(:func:`clock`): on an idle machine the wall time of a solve after the first, on a shared
+one (five agents on two cores stretched wall times four- to fivefold) a budget that does
+not shrink with the other processes' load, so that a status does not depend on them.
+:func:`time_limit` sets the deadline of the code it wraps (the current thread's context, so
+concurrent solves in threads keep their own); a solve started inside another's budget keeps
+the earlier deadline. The loops that run in Python (projected Newton, the method of
+multipliers, the BFGS projection method, the starts of every strategy, IPOPT's runs and
+SciPy's iterations) call :func:`expired` between iterations and return their best point so
+far when it is true; the fused numba kernels are bounded by their iteration caps instead
+(``docs/design/projection.md``, "Statuses").
 """
 
 from __future__ import annotations
 
 import contextvars
 import math
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
 __all__ = ["clock", "expired", "remaining", "time_limit", "unlimited"]
 
-#: The budget's clock [s]: CPU time of the calling thread.
-clock = time.thread_time
+_LOCAL = threading.local()
+
+
+def clock() -> float:
+    """The budget's clock [s]: CPU time of the calling thread, numba's compiles left out.
+
+    After an install a kernel's first call compiles it (a minute or more for the projection
+    method's kernels): work done once for every later solve, not by this one. Loading a
+    compiled kernel from numba's cache (about 1 s of CPU at the first solve of a process)
+    is outside numba's compile event and counts.
+    """
+    return time.thread_time() - getattr(_LOCAL, "compiling", 0.0)
+
+
+class _CompileTimer:
+    """A numba event listener: the CPU time this thread spends compiling or loading kernels."""
+
+    def on_start(self, event: object) -> None:
+        depth = getattr(_LOCAL, "depth", 0)
+        if depth == 0:
+            _LOCAL.started = time.thread_time()
+        _LOCAL.depth = depth + 1
+
+    def on_end(self, event: object) -> None:
+        _LOCAL.depth = getattr(_LOCAL, "depth", 1) - 1
+        if _LOCAL.depth == 0:
+            spent = time.thread_time() - _LOCAL.started
+            _LOCAL.compiling = getattr(_LOCAL, "compiling", 0.0) + spent
+
+
+def _listen() -> None:
+    from posture.jit import numba
+
+    if numba is None:  # pragma: no cover - numba is a dependency
+        return
+    from numba.core import event
+
+    class Listener(_CompileTimer, event.Listener):
+        pass
+
+    event.register("numba:compile", Listener())
+
+
+_listen()
 
 _DEADLINE: contextvars.ContextVar[float] = contextvars.ContextVar(
     "posture_deadline", default=math.inf
@@ -35,12 +79,12 @@ def time_limit(seconds: float, start: float | None = None) -> Iterator[float]:
     """Run the body with a deadline ``seconds`` after ``start`` (default: now).
 
     Args:
-        seconds: The budget [s] of :data:`clock`, > 0 (``math.inf``: none beyond an
+        seconds: The budget [s] of :func:`clock`, > 0 (``math.inf``: none beyond an
             enclosing one).
-        start: :data:`clock` at which the budget began.
+        start: :func:`clock` at which the budget began.
 
     Yields:
-        The deadline in :data:`clock` seconds (the earlier of this one and an enclosing
+        The deadline in :func:`clock` seconds (the earlier of this one and an enclosing
         one).
     """
     begin = clock() if start is None else start

@@ -6,6 +6,8 @@ import math
 import threading
 import time
 
+import pytest
+
 from posture.solvers import budget
 
 
@@ -53,3 +55,16 @@ def test_threads_keep_their_own_deadline() -> None:
         thread.join()
         assert budget.expired()
     assert seen == [False]
+
+
+def test_numba_compiles_are_left_out() -> None:
+    numba = pytest.importorskip("numba")
+
+    @numba.njit
+    def add_one(x: float) -> float:
+        return x + 1.0
+
+    cpu, start = time.thread_time(), budget.clock()
+    assert add_one(1.0) == 2.0  # the first call compiles (tens of milliseconds of CPU)
+    cpu, spent = time.thread_time() - cpu, budget.clock() - start
+    assert cpu > 0.01 and spent < 0.2 * cpu
