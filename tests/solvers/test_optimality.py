@@ -123,13 +123,26 @@ def test_a_time_limit_stops_the_python_loops(soft_reach: Task) -> None:
     assert result.objective < soft_reach.evaluate(soft_reach.initial).objective
 
 
-@pytest.mark.parametrize("method", ["projection", "ipopt", "slsqp"])
-def test_a_tiny_time_limit_returns_the_best_posture_so_far(method: str) -> None:
-    task = Task.from_toml("reach_into_box")
+@pytest.mark.parametrize(
+    ("method", "name"),
+    [("projection", "look_and_reach"), ("ipopt", "reach_into_box"), ("slsqp", "reach_into_box")],
+)
+def test_a_tiny_time_limit_returns_the_best_posture_so_far(method: str, name: str) -> None:
+    # look_and_reach runs projection's NumPy Newton loop (a gaze goal is not fused).
+    task = Task.from_toml(name)
     result = solve(task, method=method, time_limit=1e-6)
     # Unreached or unverified either way: the budget's status, never another.
     assert result.status == "time_limit", result.info.get("first_order")
     assert result.limits_held(tol=0.0) and np.all(np.isfinite(result.q))
+
+
+def test_a_fused_solve_is_one_uninterrupted_call() -> None:
+    # The compiled kernels are bounded by their iteration caps, not by the clock: under a
+    # budget shorter than the call the posture is the kernel's, verified.
+    task = Task.from_toml("reach_right_hand")
+    result = solve(task, method="projection", time_limit=1e-9)
+    assert result.info["path"] == "compiled" and result.info["starts"] == 1
+    assert result.status == "converged" and result.optimality <= TOLERANCE
 
 
 def test_a_time_limit_on_lbfgsb() -> None:
