@@ -19,6 +19,14 @@ from posture.exceptions import InvalidInput
 
 T = TypeVar("T", bound="SolverOptions")
 
+#: Default ``time_limit`` of a ``projection`` solve [s of CPU time]: its slowest catalogue
+#: solve takes 1.2 s, the first of a process (loading kernels), 0.25 s after
+#: (``docs/design/projection.md``, "Statuses").
+TIME_LIMIT = 2.0
+#: Default ``time_limit`` of the reference solvers, ``ipopt``, ``slsqp`` and ``lbfgsb`` [s of
+#: CPU time]: their slowest catalogue solves take 2.1-2.3 s.
+PEER_TIME_LIMIT = 10.0
+
 #: A field check: (value, field path) -> the checked value, or raises InvalidInput.
 Check = Callable[[Any, str], Any]
 
@@ -133,4 +141,4 @@ class SolverOptions:
 _CACHE: dict[tuple, SolverOptions] = {}
 
 
-__all__ = ["Check", "SolverOptions", "choice", "integer", "number"]
+__all__ = ["PEER_TIME_LIMIT", "TIME_LIMIT", "Check", "SolverOptions", "choice", "integer", "number"]

@@ -1369,7 +1369,10 @@ def _estimate_multipliers(x, lo, hi, model, goals, rows, quad, work, lam):  # no
         )
         for a in range(3):
             for v in range(n):
-                held = (x[v] <= lo[v] and g[v] > 0.0) or (x[v] >= hi[v] and g[v] < 0.0)
+                # A joint at its bound is held whatever the objective's gradient: the goal's
+                # multiplier may press it into the bound (docs/design/projection.md,
+                # "Statuses").
+                held = x[v] <= lo[v] or x[v] >= hi[v]
                 jrows[count + a, v] = 0.0 if held else jac[a, v]
         count += 3
     normal = np.zeros((count, count))
