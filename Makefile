@@ -3,9 +3,13 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
+KERNELS_STAMP := $(VENV)/.kernels-stamp
 EXTRAS ?= dev
+# The kernel sources hashed into the AOT extension (posture.jit.SOURCES).
+KERNEL_SOURCES := posture/jit.py posture/aot.py posture/solvers/projection/kernels.py \
+	posture/solvers/projection/qp.py posture/obstacles/kernels.py
 
-.PHONY: demo test lint format clean install browser
+.PHONY: demo test lint format clean install kernels kernels-jit browser
 
 # Debian's chromium drives the viewer's browser tests (Playwright with executable_path);
 # the project installs it, CI starts from a clean machine.
@@ -17,12 +21,26 @@ $(BIN)/python:
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
-	$(BIN)/python -m posture.solvers.projection
 	touch $(STAMP)
 
-install: $(STAMP)
+# The kernels compiled ahead of time into posture/_kernels*.so (numba.pycc, a few minutes),
+# checked by a test solve; rebuilt when a kernel source changes. If the build fails the
+# JIT cache is warmed instead. docs/design/start.md.
+$(KERNELS_STAMP): $(KERNEL_SOURCES) | $(STAMP)
+	$(BIN)/python -m posture.solvers.projection
+	touch $(KERNELS_STAMP)
 
-demo: $(STAMP)
+install: $(STAMP) $(KERNELS_STAMP)
+
+kernels: $(STAMP)
+	$(BIN)/python -m posture.solvers.projection
+	touch $(KERNELS_STAMP)
+
+# The JIT cache only (numba compiles the kernels a solve uses, cached on disk).
+kernels-jit: $(STAMP)
+	$(BIN)/python -m posture.solvers.projection --jit
+
+demo: install
 	$(BIN)/posture solve reach_right_hand
 
 $(CHROMIUM):
@@ -32,7 +50,7 @@ $(CHROMIUM):
 
 browser: $(CHROMIUM)
 
-test: $(STAMP) $(CHROMIUM)
+test: install $(CHROMIUM)
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
@@ -44,4 +62,4 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix .
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) build dist *.egg-info .pytest_cache .ruff_cache posture/_kernels.*

@@ -32,7 +32,16 @@ app.command()(catalogue.tasks)
 app.command()(motion.motion)
 
 
+#: Commands from other packages, registered only when asked for (or for the help): importing
+#: them costs more than a whole ``posture solve``.
+OPTIONAL_COMMANDS = ("view", "study", "report")
+_registered: list[bool] = []
+
+
 def _register_optional_commands() -> None:
+    if _registered:
+        return
+    _registered.append(True)
     from posture.study.commands import report_command, study_command
     from posture.viewer.commands import view_command
 
@@ -48,11 +57,16 @@ def _register_optional_commands() -> None:
     )
 
 
-_register_optional_commands()
+def _wants_optional(argv: list[str]) -> bool:
+    """Whether the command line names an optional command or none (the help lists all)."""
+    command = next((a for a in argv if not a.startswith("-")), None)
+    return command is None or command in OPTIONAL_COMMANDS
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit status."""
+    if _wants_optional(sys.argv[1:] if argv is None else argv):
+        _register_optional_commands()
     try:
         code = app(args=argv, standalone_mode=False)
         # With standalone_mode=False typer returns (not raises) the code of an Exit or of

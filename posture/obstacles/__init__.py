@@ -18,44 +18,57 @@
 - :mod:`~posture.obstacles.spec`: ``[[obstacles]]`` task-file tables.
 """
 
-from posture.obstacles.body_links import (
-    BODY_DENSITY,
-    capsule_radius,
-    chain_links,
-    default_links,
-    human_link_names,
-    human_links,
-)
-from posture.obstacles.box import Box
-from posture.obstacles.compound import Obstacle, union
-from posture.obstacles.elementary import HalfSpace, Plane, Point, Sphere
-from posture.obstacles.envelopes import NCylinder, NEllipsoid
-from posture.obstacles.links import Capsule, Link, LinkDistance, LinkSet, link_distance
-from posture.obstacles.poses import (
-    FunctionPose,
-    KeyframePose,
-    LinearMotionPose,
-    Pose,
-    StaticPose,
-    as_pose,
-    pose_from_spec,
-)
-from posture.obstacles.potentials import (
-    ClearanceConstraint,
-    ObstaclePotential,
-    firas,
-    obstacle_terms,
-)
-from posture.obstacles.primitive import PointDistance, Primitive, SegmentDistance
-from posture.obstacles.revolution import Cone, Cylinder
-from posture.obstacles.spec import (
-    PRIMITIVE_KINDS,
-    PRIMITIVE_SIZES,
-    link_from_spec,
-    obstacle_from_spec,
-    obstacles_from_specs,
-    primitive_from_spec,
-)
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+#: Where each public name lives: the submodules load on first use (PEP 562), so that the
+#: compiled kernels (``posture.obstacles.kernels``) import without the geometry and SciPy.
+_EXPORTS = {
+    "BODY_DENSITY": "posture.obstacles.body_links",
+    "capsule_radius": "posture.obstacles.body_links",
+    "chain_links": "posture.obstacles.body_links",
+    "default_links": "posture.obstacles.body_links",
+    "human_link_names": "posture.obstacles.body_links",
+    "human_links": "posture.obstacles.body_links",
+    "Box": "posture.obstacles.box",
+    "Obstacle": "posture.obstacles.compound",
+    "union": "posture.obstacles.compound",
+    "HalfSpace": "posture.obstacles.elementary",
+    "Plane": "posture.obstacles.elementary",
+    "Point": "posture.obstacles.elementary",
+    "Sphere": "posture.obstacles.elementary",
+    "NCylinder": "posture.obstacles.envelopes",
+    "NEllipsoid": "posture.obstacles.envelopes",
+    "Capsule": "posture.obstacles.links",
+    "Link": "posture.obstacles.links",
+    "LinkDistance": "posture.obstacles.links",
+    "LinkSet": "posture.obstacles.links",
+    "link_distance": "posture.obstacles.links",
+    "FunctionPose": "posture.obstacles.poses",
+    "KeyframePose": "posture.obstacles.poses",
+    "LinearMotionPose": "posture.obstacles.poses",
+    "Pose": "posture.obstacles.poses",
+    "StaticPose": "posture.obstacles.poses",
+    "as_pose": "posture.obstacles.poses",
+    "pose_from_spec": "posture.obstacles.poses",
+    "ClearanceConstraint": "posture.obstacles.potentials",
+    "ObstaclePotential": "posture.obstacles.potentials",
+    "firas": "posture.obstacles.potentials",
+    "obstacle_terms": "posture.obstacles.potentials",
+    "PointDistance": "posture.obstacles.primitive",
+    "Primitive": "posture.obstacles.primitive",
+    "SegmentDistance": "posture.obstacles.primitive",
+    "Cone": "posture.obstacles.revolution",
+    "Cylinder": "posture.obstacles.revolution",
+    "PRIMITIVE_KINDS": "posture.obstacles.spec",
+    "PRIMITIVE_SIZES": "posture.obstacles.spec",
+    "link_from_spec": "posture.obstacles.spec",
+    "obstacle_from_spec": "posture.obstacles.spec",
+    "obstacles_from_specs": "posture.obstacles.spec",
+    "primitive_from_spec": "posture.obstacles.spec",
+}
 
 __all__ = [
     "BODY_DENSITY",
@@ -101,3 +114,16 @@ __all__ = [
     "primitive_from_spec",
     "union",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'posture.obstacles' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from posture.jit import numba
+from posture.jit import COMPILED
 from posture.obstacles.box import Box
 from posture.obstacles.elementary import HalfSpace, Plane, Point, Sphere
 from posture.obstacles.kernels import FEATURE_NAMES, segment_rows
@@ -29,7 +29,7 @@ def kernel_code(primitive: Primitive) -> int:
 
     Exact types only: a subclass may change the geometry.
     """
-    if numba is None:  # pragma: no cover
+    if not COMPILED:  # pragma: no cover
         return -1
     return _KERNEL_CODES.get(type(primitive), -1)
 

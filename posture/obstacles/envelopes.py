@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.optimize import brentq
 
 from posture.obstacles.primitive import (
     TINY,
@@ -97,6 +96,8 @@ def _envelope_projection(target: np.ndarray, axes: np.ndarray, exps: np.ndarray)
     hi = float(np.linalg.norm(target)) * float(axes.min()) / float(exps.max()) + 1e-12
     while excess(hi) > 0.0:
         hi *= 4.0
+    from scipy.optimize import brentq  # on demand: scipy.optimize is slow to import
+
     mu = brentq(excess, 0.0, hi, xtol=1e-17, rtol=1e-15, maxiter=300)
     return np.array(coords(float(mu)))
 

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from posture.jit import jit
+from posture.jit import F1, F2, F3, I1, F, jit
 
 #: Feature names by the kernels' feature code (the cases of Appendix I).
 FEATURE_NAMES = ("point", "surface", "face", "edge", "vertex", "inside")
@@ -140,7 +140,7 @@ def box_lambda(a, d, h):  # noqa: ANN001, ANN202
     return lam[best]
 
 
-@jit
+@jit(export=(I1, F2, F3, F2, F2, F2, F1, F1, F2, I1))
 def segment_rows(kind, param, rot, origin, m1, m2, lam, rho, normal, feature):  # noqa: ANN001, ANN202, E501
     """Closest points of world segments m1 m2 to primitives placed by (rot, origin).
 
@@ -242,7 +242,7 @@ def segment_rows(kind, param, rot, origin, m1, m2, lam, rho, normal, feature):  
             normal[r, i] = rot[r, i, 0] * n[0] + rot[r, i, 1] * n[1] + rot[r, i, 2] * n[2]
 
 
-@jit
+@jit(export=(F2, F3, F3, I1, F2, F2, F3))
 def link_points(fpos, frot, fjac, frame, offset, points, jac):  # noqa: ANN001, ANN202
     """Points fixed in frames and their [linear; angular] Jacobians, compiled.
 
@@ -274,7 +274,7 @@ def link_points(fpos, frot, fjac, frame, offset, points, jac):  # noqa: ANN001, 
             jac[li, 5, v] = wz
 
 
-@jit
+@jit(export=(I1, F2, F2, F3, F3, F2))
 def pair_gradients(link_row, ga, gb, start_jac, end_jac, gradient):  # noqa: ANN001, ANN202
     """gradient[r] = ga[r] . J_m1 + gb[r] . J_m2 of each row's link (eq. 20)."""
     n = gradient.shape[1]
@@ -287,7 +287,7 @@ def pair_gradients(link_row, ga, gb, start_jac, end_jac, gradient):  # noqa: ANN
             gradient[r, v] = s
 
 
-@jit
+@jit(export=(F2, F, F, F, F2))
 def add_point_curvature(jac, vx, vy, vz, out):  # noqa: ANN001, ANN202
     """Add d2 (v . p) / dq dq of a point p fixed in a frame to ``out`` (n, n), compiled.
 
@@ -318,7 +318,7 @@ def add_point_curvature(jac, vx, vy, vz, out):  # noqa: ANN001, ANN202
                 out[b, a] += e
 
 
-@jit
+@jit(export=(F1, I1, F2, F2, F3, F3, F2))
 def pair_curvature(weights, link_row, ga, gb, start_jac, end_jac, out):  # noqa: ANN001, ANN202
     """Add sum_r w_r (kinematic curvature of row r's end-point gradients) to ``out``."""
     links = start_jac.shape[0]
@@ -340,7 +340,7 @@ def pair_curvature(weights, link_row, ga, gb, start_jac, end_jac, out):  # noqa:
             add_point_curvature(end_jac[li], ve[li, 0], ve[li, 1], ve[li, 2], out)
 
 
-@jit
+@jit(export=(I1, F3, F3, F1, F2, F2, F3))
 def distance_curvature(rows, g, rot, lam, normal, delta, out):  # noqa: ANN001, ANN202
     """The distance Hessians of ``ClearanceRows.curvature`` (symbolic module) from dn/dm.
 

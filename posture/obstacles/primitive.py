@@ -29,7 +29,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import brentq
 
 from posture.exceptions import InvalidInput
 from posture.goals.goal import as_vector
@@ -222,6 +221,8 @@ def convex_segment_lambda(
         return 0.0
     if slope(1.0) <= 0.0:
         return 1.0
+    from scipy.optimize import brentq  # on demand: scipy.optimize is slow to import
+
     return float(brentq(slope, 0.0, 1.0, xtol=1e-14, rtol=1e-14, maxiter=200))
 
 

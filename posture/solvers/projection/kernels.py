@@ -28,7 +28,14 @@ import numpy as np
 import pinocchio as pin
 
 from posture.humans.joints import AXES, PRISMATIC_JOINTS, REVOLUTE_JOINTS
+from posture.jit import B1, B2, F1, F2, F3, I1, B, F, I
 from posture.jit import jit as _jit
+
+# Argument types of the exported kernels (posture.jit; docs/design/start.md).
+_MODEL = (I1, I1, F2, F3, F2, I1, F1, I1, F2, B2)
+_GOALS = (F2, F1, B1, F1, F1)
+_QUAD = (F2, F2, F2)
+_WORK = (F3, F2, F2, F1, F2, F2, F2)
 
 STATUS = ("kkt", "max_iterations", "no_descent")
 
@@ -349,7 +356,7 @@ def _merit(x, want_h, mode, model, goals, quad, lam, mu, work, g, h):  # noqa: A
 # ----------------------------------------------------------------------------- Newton step
 
 
-@_jit
+@_jit(export=(F2, F2))
 def cholesky(a, low):  # noqa: ANN001, ANN202
     """Lower Cholesky factor of a into low; False if a is not positive definite."""
     m = a.shape[0]
@@ -369,7 +376,7 @@ def cholesky(a, low):  # noqa: ANN001, ANN202
     return True
 
 
-@_jit
+@_jit(export=(F2, F1, F1))
 def cholesky_apply(low, b, out):  # noqa: ANN001, ANN202
     """Solve (low low^T) out = b."""
     m = b.shape[0]
@@ -577,7 +584,7 @@ def _sqp_step(x, lo, hi, g, w, res, jh, d, lam):  # noqa: ANN001, ANN202
     return True
 
 
-@_jit
+@_jit(export=(F1, F1, F1, _MODEL, _GOALS, _QUAD, _WORK, I, F, F, I1))
 def predict(x0, lo, hi, model, goals, quad, work, max_iterations, reach, settle, counter):  # noqa: ANN001, ANN202, E501
     """SQP predictor: a posture on the hard goals' targets, near the objective's minimum.
 
@@ -1034,7 +1041,7 @@ def _smallest(values, mask):  # noqa: ANN001, ANN202
     return out
 
 
-@_jit
+@_jit(export=(F1, F1, F1, I, F, F, I, B, _MODEL, _GOALS, _QUAD, F1, _WORK, F, F, B))
 def solve(
     x0,
     lo,

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from posture.jit import F1, F2, F, I
 from posture.jit import jit as _jit
 from posture.solvers.projection.kernels import cholesky, cholesky_apply
 
@@ -30,7 +31,7 @@ def _solve_spd(a, b, out):  # noqa: ANN001, ANN202
     return True
 
 
-@_jit
+@_jit(export=(F2, F1, F2, F1, F1, F, I))
 def _dual_qp(hinv, p, c, b, x, tol, max_steps):  # noqa: ANN001, ANN202
     """Goldfarb-Idnani: min 1/2 x^T Q x + p^T x s.t. c x <= b, with hinv = Q^-1.
 
