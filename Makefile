@@ -25,15 +25,17 @@ $(STAMP): pyproject.toml | $(BIN)/python
 
 # The kernels compiled ahead of time into posture/_kernels*.so (numba.pycc, a few minutes),
 # checked by a test solve; rebuilt when a kernel source changes. If the build fails the
-# JIT cache is warmed instead. docs/design/start.md.
+# JIT cache is warmed instead. Then the bytecode of the package. docs/design/start.md.
 $(KERNELS_STAMP): $(KERNEL_SOURCES) | $(STAMP)
 	$(BIN)/python -m posture.solvers.projection
+	$(BIN)/python -m compileall -q posture
 	touch $(KERNELS_STAMP)
 
 install: $(STAMP) $(KERNELS_STAMP)
 
 kernels: $(STAMP)
 	$(BIN)/python -m posture.solvers.projection
+	$(BIN)/python -m compileall -q posture
 	touch $(KERNELS_STAMP)
 
 # The JIT cache only (numba compiles the kernels a solve uses, cached on disk).

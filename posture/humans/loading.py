@@ -12,7 +12,6 @@ from __future__ import annotations
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +75,8 @@ def example_robot_data_file(relative: str) -> Path:
     Raises:
         HumanModelError: If the distribution or the file is not installed.
     """
+    from importlib import metadata  # on demand: it imports email, zipfile, csv, socket
+
     try:
         dist = metadata.distribution("example-robot-data")
     except metadata.PackageNotFoundError as exc:

@@ -25,7 +25,6 @@ from posture.costs.cost import CostTerm
 from posture.exceptions import InvalidInput
 from posture.goals import Goal
 from posture.humans import Human, Kinematics
-from posture.task import files
 from posture.task.linear import LinearConstraint
 from posture.task.methods import METHODS
 
@@ -351,6 +350,8 @@ class Task:
         Raises:
             TaskFileError: With the file and the field path of the first problem.
         """
+        from posture.task import files  # the schemas (pydantic) load with the first file
+
         file = files.resolve_task_path(path)
         return cls.from_dict(files.read_toml_file(file), source=str(file), name=file.stem)
 
@@ -363,5 +364,7 @@ class Task:
         Raises:
             TaskFileError: With the field path of the first problem.
         """
+        from posture.task import files
+
         arguments, where = files.task_arguments(mapping, source, name)
         return files.guard(lambda: cls(**arguments), where, source)
