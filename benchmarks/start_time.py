@@ -140,9 +140,9 @@ def main() -> None:
         for config in configs:
             env = _env(*config)
             row = rows[config]
-            row.setdefault("import", []).append(
-                _wall([sys.executable, "-c", "import posture"], env)
-            )
+            wall, cpu = _wall([sys.executable, "-c", "import posture"], env)
+            row.setdefault("import", []).append(wall)
+            row.setdefault("import_cpu", []).append(cpu)
             inner = _first_solve(env)
             for key in ("from_toml", "first", "second"):
                 row.setdefault(key, []).append(inner[key])

@@ -40,8 +40,13 @@ from posture.goals import (
 )
 from posture.humans import Human, Kinematics, load_human
 from posture.result import Result
+from posture.solvers import projection as _projection  # noqa: F401 - see below
 from posture.solvers import solve
 from posture.task import LinearConstraint, Task
+
+# posture.solvers.projection, the default method's solver, is imported above so that the
+# first solve does not import it; its kernels load at their first call, from the AOT
+# extension (docs/design/start.md).
 
 __all__ = [
     "CostTerm",
