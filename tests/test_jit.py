@@ -182,6 +182,36 @@ def test_the_extension_serves_the_catalogue_without_numba():
     assert _run(code) == "aot False []"
 
 
+@needs_extension
+def test_a_stale_or_missing_extension_is_not_used(tmp_path):
+    """A copy of the package: the extension as built, then a kernel edited, then removed."""
+    copy_root = tmp_path / "posture"
+    shutil.copytree(ROOT, copy_root, ignore=shutil.ignore_patterns("__pycache__"))
+    code = (
+        "import posture, posture.jit as j; s = j.status(); "
+        f"print(s.backend, s.reason, posture.__file__.startswith({str(tmp_path)!r}))"
+    )
+
+    def run() -> str:
+        out = subprocess.run(
+            [sys.executable, "-c", code],
+            env={**_env(), "PYTHONPATH": str(tmp_path)},
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        return out.stdout.strip()
+
+    assert run() == "aot built True"
+    kernels = copy_root / "solvers" / "projection" / "kernels.py"
+    kernels.write_text(kernels.read_text() + "\n# edited\n")
+    assert run() == "jit stale True"
+    for built in copy_root.glob("_kernels.*"):
+        built.unlink()
+    assert run() == "jit not built True"
+
+
 def _same(a, b) -> bool:  # noqa: ANN001
     if isinstance(a, tuple):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
