@@ -50,7 +50,6 @@ SOURCES = (
     "jit.py",
     "aot.py",
     "solvers/projection/kernels.py",
-    "solvers/projection/qp.py",
     "obstacles/kernels.py",
 )
 #: The extension module built by :mod:`posture.aot`.

@@ -37,6 +37,8 @@ _MODEL = (I1, I1, F2, F3, F2, I1, F1, I1, F2, B2)
 _GOALS = (F2, F1, B1, F1, F1)
 _QUAD = (F2, F2, F2)
 _WORK = (F3, F2, F2, F1, F2, F2, F2)
+_ROWS = (I1, I1, I1, I1, F2, F3, F2, F1, F1, F1, F1, F1)
+_ROWS += (F2, F3, F2, F2, F1, F1, F2, I1, F1, F2, F1)  # row_buffers
 
 STATUS = ("kkt", "max_iterations", "no_descent")
 #: Largest joint change of one Newton step with clearance rows [rad or m]
@@ -702,7 +704,7 @@ def _solve_spd(a, b, out):  # noqa: ANN001, ANN202
     return True
 
 
-@_jit
+@_jit(export=(F2, F1, F2, F1, F1, F, I))
 def dual_qp(hinv, p, c, b, x, tol, max_steps):  # noqa: ANN001, ANN202
     """Goldfarb-Idnani: min 1/2 x^T Q x + p^T x s.t. c x <= b, with hinv = Q^-1.
 
@@ -1485,7 +1487,7 @@ def _smallest(values, mask):  # noqa: ANN001, ANN202
     return out
 
 
-@_jit(export=(F1, F1, F1, I, F, F, I, B, _MODEL, _GOALS, _QUAD, F1, _WORK, F, F, B))
+@_jit(export=(F1, F1, F1, I, F, F, I, B, _MODEL, _GOALS, _ROWS, _QUAD, F1, _WORK, F, F, B, B))
 def solve(
     x0,
     lo,
