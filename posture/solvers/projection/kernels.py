@@ -28,8 +28,17 @@ import numpy as np
 import pinocchio as pin
 
 from posture.humans.joints import AXES, PRISMATIC_JOINTS, REVOLUTE_JOINTS
+from posture.jit import B1, B2, F1, F2, F3, I1, B, F, I
 from posture.jit import jit as _jit
 from posture.obstacles.kernels import segment_rows
+
+# Argument types of the exported kernels (posture.jit; docs/design/start.md).
+_MODEL = (I1, I1, F2, F3, F2, I1, F1, I1, F2, B2)
+_GOALS = (F2, F1, B1, F1, F1)
+_QUAD = (F2, F2, F2)
+_WORK = (F3, F2, F2, F1, F2, F2, F2)
+_ROWS = (I1, I1, I1, I1, F2, F3, F2, F1, F1, F1, F1, F1)
+_ROWS += (F2, F3, F2, F2, F1, F1, F2, I1, F1, F2, F1)  # row_buffers
 
 STATUS = ("kkt", "max_iterations", "no_descent")
 #: Largest joint change of one Newton step with clearance rows [rad or m]
@@ -650,7 +659,7 @@ def _rows_direction(x, lo, hi, g, h, rows, s):  # noqa: ANN001, ANN202
 # ----------------------------------------------------------------------------- Newton step
 
 
-@_jit
+@_jit(export=(F2, F2))
 def cholesky(a, low):  # noqa: ANN001, ANN202
     """Lower Cholesky factor of a into low; False if a is not positive definite."""
     m = a.shape[0]
@@ -670,7 +679,7 @@ def cholesky(a, low):  # noqa: ANN001, ANN202
     return True
 
 
-@_jit
+@_jit(export=(F2, F1, F1))
 def cholesky_apply(low, b, out):  # noqa: ANN001, ANN202
     """Solve (low low^T) out = b."""
     m = b.shape[0]
@@ -750,7 +759,7 @@ def _solve_spd(a, b, out):  # noqa: ANN001, ANN202
     return True
 
 
-@_jit
+@_jit(export=(F2, F1, F2, F1, F1, F, I))
 def dual_qp(hinv, p, c, b, x, tol, max_steps):  # noqa: ANN001, ANN202
     """Goldfarb-Idnani: min 1/2 x^T Q x + p^T x s.t. c x <= b, with hinv = Q^-1.
 
@@ -1017,7 +1026,7 @@ def _sqp_step(x, lo, hi, g, w, res, jh, d, lam):  # noqa: ANN001, ANN202
     return True
 
 
-@_jit
+@_jit(export=(F1, F1, F1, _MODEL, _GOALS, _QUAD, _WORK, I, F, F, I1))
 def predict(x0, lo, hi, model, goals, quad, work, max_iterations, reach, settle, counter):  # noqa: ANN001, ANN202, E501
     """SQP predictor: a posture on the hard goals' targets, near the objective's minimum.
 
@@ -1612,7 +1621,7 @@ def _smallest(values, mask):  # noqa: ANN001, ANN202
     return out
 
 
-@_jit
+@_jit(export=(F1, F1, F1, I, F, F, I, B, _MODEL, _GOALS, _ROWS, _QUAD, F1, _WORK, F, F, B, B))
 def solve(
     x0,
     lo,
