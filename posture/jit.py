@@ -27,6 +27,7 @@ import importlib
 import importlib.util
 import os
 import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,6 +52,7 @@ SOURCES = (
     "aot.py",
     "solvers/projection/kernels.py",
     "obstacles/kernels.py",
+    "solvers/optimality.py",
 )
 #: The extension module built by :mod:`posture.aot`.
 EXTENSION = "posture._kernels"
@@ -196,6 +198,43 @@ def checker(signature: Signature) -> Callable[..., bool]:
     return scope["check"]
 
 
+_COMPILING = threading.local()
+_listening = False
+
+
+def compile_seconds() -> float:
+    """CPU time [s] the calling thread spent in numba's compiles and cache loads so far.
+
+    Zero until numba is imported (the extension needs no compiles). The time budget of a
+    solve leaves it out (:func:`posture.solvers.budget.clock`).
+    """
+    return getattr(_COMPILING, "spent", 0.0)
+
+
+def _listen_to_compiles() -> None:
+    """Register the numba event listener behind :func:`compile_seconds` (once)."""
+    global _listening
+    if _listening:
+        return
+    from numba.core import event
+
+    class Listener(event.Listener):
+        def on_start(self, event: object) -> None:
+            depth = getattr(_COMPILING, "depth", 0)
+            if depth == 0:
+                _COMPILING.started = time.thread_time()
+            _COMPILING.depth = depth + 1
+
+        def on_end(self, event: object) -> None:
+            _COMPILING.depth = getattr(_COMPILING, "depth", 1) - 1
+            if _COMPILING.depth == 0:
+                spent = time.thread_time() - _COMPILING.started
+                _COMPILING.spent = getattr(_COMPILING, "spent", 0.0) + spent
+
+    event.register("numba:compile", Listener())
+    _listening = True
+
+
 class Kernel:
     """A compiled kernel: callable like the Python function it wraps.
 
@@ -223,6 +262,7 @@ class Kernel:
                 if self._dispatcher is None:
                     import numba
 
+                    _listen_to_compiles()
                     self._dispatcher = numba.njit(
                         cache=True, nogil=True, fastmath=False, error_model="numpy"
                     )(self.py_func)

@@ -17,57 +17,23 @@ from __future__ import annotations
 
 import contextvars
 import math
-import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+from posture.jit import compile_seconds
+
 __all__ = ["clock", "expired", "remaining", "time_limit", "unlimited"]
-
-_LOCAL = threading.local()
-
 
 def clock() -> float:
     """The budget's clock [s]: CPU time of the calling thread, numba's compiles left out.
 
-    After an install a kernel's first call compiles it (a minute or more for the projection
-    method's kernels): work done once for every later solve, not by this one. Loading a
-    compiled kernel from numba's cache (about 1 s of CPU at the first solve of a process)
-    is outside numba's compile event and counts.
+    On the JIT back-end a kernel's first call compiles it (a minute or more for the
+    projection method's kernels): work done once for every later solve, not by this one
+    (:func:`posture.jit.compile_seconds`).
     """
-    return time.thread_time() - getattr(_LOCAL, "compiling", 0.0)
+    return time.thread_time() - compile_seconds()
 
-
-class _CompileTimer:
-    """A numba event listener: the CPU time this thread spends compiling or loading kernels."""
-
-    def on_start(self, event: object) -> None:
-        depth = getattr(_LOCAL, "depth", 0)
-        if depth == 0:
-            _LOCAL.started = time.thread_time()
-        _LOCAL.depth = depth + 1
-
-    def on_end(self, event: object) -> None:
-        _LOCAL.depth = getattr(_LOCAL, "depth", 1) - 1
-        if _LOCAL.depth == 0:
-            spent = time.thread_time() - _LOCAL.started
-            _LOCAL.compiling = getattr(_LOCAL, "compiling", 0.0) + spent
-
-
-def _listen() -> None:
-    from posture.jit import numba
-
-    if numba is None:  # pragma: no cover - numba is a dependency
-        return
-    from numba.core import event
-
-    class Listener(_CompileTimer, event.Listener):
-        pass
-
-    event.register("numba:compile", Listener())
-
-
-_listen()
 
 _DEADLINE: contextvars.ContextVar[float] = contextvars.ContextVar(
     "posture_deadline", default=math.inf

@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from posture.goals import Goal
+from posture.jit import B1, F1, F2, I1, F
 from posture.jit import jit as _jit
 from posture.task import Task
 
@@ -214,7 +215,7 @@ def measure(task: Task, q: np.ndarray) -> Optimality:
     return Optimality(residual, max(0.0, violation), bool(holds), scale, int(count), shift)
 
 
-@_jit
+@_jit(export=(F1, F1, F1, F1, F2, F1, I1, F1, F2, B1, F, F))
 def _first_order(grad, x, lo, hi, ball_d, ball_r, ball_k, ball_tol, rows, free, tol, penalty):  # noqa: ANN001, ANN202
     """The residual, the target shift and the number of active columns (module docstring).
 
@@ -346,7 +347,7 @@ def _first_order(grad, x, lo, hi, ball_d, ball_r, ball_k, ball_tol, rows, free, 
     return residual, shift, count
 
 
-@_jit
+@_jit(export=(F2, F1, B1))
 def _nnls(a, b, signed):  # noqa: ANN001, ANN202
     """Min ||a x - b||_2 s.t. x_j >= 0 where ``signed`` (Lawson and Hanson), (k,).
 

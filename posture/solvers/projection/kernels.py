@@ -39,6 +39,7 @@ _QUAD = (F2, F2, F2)
 _WORK = (F3, F2, F2, F1, F2, F2, F2)
 _ROWS = (I1, I1, I1, I1, F2, F3, F2, F1, F1, F1, F1, F1)
 _ROWS += (F2, F3, F2, F2, F1, F1, F2, I1, F1, F2, F1)  # row_buffers
+_ROWS += (B1, F1, F1, F1, F1)  # soft rows: flag, eta, rho_0, weight, rho_min
 
 STATUS = ("kkt", "max_iterations", "no_descent")
 #: Largest joint change of one Newton step with clearance rows [rad or m]
