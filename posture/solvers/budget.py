@@ -25,6 +25,7 @@ from posture.jit import compile_seconds
 
 __all__ = ["clock", "expired", "remaining", "time_limit", "unlimited"]
 
+
 def clock() -> float:
     """The budget's clock [s]: CPU time of the calling thread, numba's compiles left out.
 
