@@ -85,6 +85,18 @@ FK_TASKS = 0.45
 FAR_SHARE = 0.35
 #: Point-like kinds that can be placed beyond the frame's span.
 FAR_KINDS = ("position", "pose", "line", "plane", "region")
+#: The goal and cost kinds of the registry the generator draws from, fixed so that a
+#: task's draw does not depend on what else is imported (the obstacle potential registers
+#: the cost kind ``obstacle``, written as ``[[obstacles]]`` in a task file, not here).
+GOAL_KINDS = ("direction", "line", "orientation", "plane", "pose", "position", "region")
+COST_KINDS = (
+    "dexterity",
+    "discomfort",
+    "effort",
+    "joint_limit_barrier",
+    "potential_energy",
+    "torque",
+)
 #: Objective-gap floor of the relative gap's denominator.
 GAP_FLOOR = 1e-6
 
@@ -259,7 +271,8 @@ def make_task(name: str, seed: int, index: int, ws: Workspace) -> tuple[dict, di
     """Task ``index`` of ``seed``: the task-file mapping and its metadata.
 
     Returns:
-        The mapping (``Task.from_dict`` input) and ``{"known_reachable", "modes"}``.
+        The mapping (``Task.from_dict`` input) and ``{"known_reachable", "modes",
+        "q_star"}`` (q_star: the posture the ``fk`` targets were built from, (nq,)).
     """
     rng = np.random.default_rng([seed, index])
     h = ws.human
@@ -267,7 +280,7 @@ def make_task(name: str, seed: int, index: int, ws: Workspace) -> tuple[dict, di
     weights = np.array([FRAMES[name][f] for f in pool], dtype=float)
     count = int(rng.integers(1, min(4, len(pool)) + 1))
     frames = list(rng.choice(pool, size=count, replace=False, p=weights / weights.sum()))
-    kinds = sorted(goal_kinds())
+    kinds = list(GOAL_KINDS)
     fk_task = rng.random() < FK_TASKS
     chain = sorted({j for f in frames for j in h.chain(f)})
     q_star = h.neutral.copy()
@@ -283,12 +296,12 @@ def make_task(name: str, seed: int, index: int, ws: Workspace) -> tuple[dict, di
             mode = ("fk", "random")[int(rng.integers(2))]
         goals.append(_goal(kind, frame, mode, ws, q_star, rng))
         modes.append(mode)
-    available = sorted(cost_kinds())
+    available = list(COST_KINDS)
     n_costs = int(rng.choice([0, 1, 1, 2, 2, 3]))
     chosen = rng.choice(available, size=n_costs, replace=False) if n_costs else []
     costs = [_cost(str(k), ws, frames, rng) for k in chosen]
     mapping = {"name": f"random_{seed}_{index}", "human": name, "goals": goals, "costs": costs}
-    meta = {"known_reachable": all(m == "fk" for m in modes), "modes": modes}
+    meta = {"known_reachable": all(m == "fk" for m in modes), "modes": modes, "q_star": q_star}
     return mapping, meta
 
 
@@ -512,6 +525,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.only
         else list(range(args.start, args.start + count))
     )
+    missing = (set(GOAL_KINDS) - set(goal_kinds())) | (set(COST_KINDS) - set(cost_kinds()))
+    unused = set(goal_kinds()) - set(GOAL_KINDS)
+    if missing or unused:
+        parser.error(f"registry and generator differ: missing {missing}, not drawn {unused}")
     ws = Workspace(args.human)
     jobs = []
     for i in indices:

@@ -43,6 +43,7 @@ from posture.solvers.projection.constraints import (
     snap,
 )
 from posture.solvers.projection.linesearch import FunAndGrad
+from posture.solvers.projection.newton import STALL_DECREASE, STALL_WINDOW
 from posture.solvers.projection.steps import Callback, run_steps
 
 __all__ = [
@@ -55,7 +56,7 @@ __all__ = [
 ]
 
 #: Why the solver stopped.
-Status = Literal["kkt", "max_iterations", "no_descent"]
+Status = Literal["kkt", "max_iterations", "no_descent", "failed"]
 
 _NO_CONSTRAINTS = LinearConstraints()
 
@@ -149,8 +150,9 @@ class ProjectionResult:
         x: Final iterate (n,), feasible.
         fun: f(x).
         grad: Gradient at x (n,).
-        status: "kkt" (Kuhn-Tucker point to gtol), "max_iterations", or "no_descent"
-            (line search failed or step below xtol).
+        status: "kkt" (Kuhn-Tucker point to gtol), "max_iterations", "no_descent"
+            (line search failed, step below xtol, or a restarted solve that stalled), or
+            "failed" (:func:`minimize_restarted` only: the merit is not finite at x0).
         message: Human-readable reason for the stop.
         iterations: Steps taken (Step 3-5 passes).
         n_evaluations: Calls of fun_and_grad (each gives f and g).
@@ -406,13 +408,17 @@ def minimize_projection(
     return _solve(fun_and_grad, x, prep, options, callback, H0, start)
 
 
-def _inverse(hess: np.ndarray) -> np.ndarray:
+def _inverse(hess: np.ndarray) -> np.ndarray | None:
     """Inverse of a symmetric matrix with its eigenvalues lifted to be positive.
+
+    None if the matrix has a non-finite entry.
 
     The exact Hessian of a posture problem is indefinite away from a minimum (the residual
     times the kinematic curvature); lifting the eigenvalues to a small positive floor keeps
     every step a descent direction, as Step 3 of the projection method needs.
     """
+    if not np.isfinite(hess).all():
+        return None
     vals, vecs = np.linalg.eigh(0.5 * (hess + hess.T))
     top = float(np.abs(vals).max(initial=0.0))
     floor = 1e-6 * max(top, 1.0)
@@ -443,7 +449,9 @@ def minimize_restarted(
     through large angles), and BFGS spends most of its iterations relearning it. Restarting
     Step 0 with H_0 = (Gauss-Newton Hessian)^-1 at the current point keeps the metric right;
     between restarts the BFGS updates of eq. 28 refine it. ``restart_every`` large is the
-    plain method.
+    plain method. Stops (``no_descent``) when the merit fell by less than
+    ``STALL_DECREASE`` (1 + |f|) over the last ``STALL_WINDOW`` iterations, the stall rule
+    of :func:`~posture.solvers.projection.newton.projected_newton`.
 
     Args:
         fun_and_grad: Objective, x -> (f, g).
@@ -454,19 +462,90 @@ def minimize_restarted(
         restart_every: Iterations between restarts, >= 1.
 
     Returns:
-        The last inner result (its status tells whether a KKT point was reached).
+        The last inner result (its status tells whether a KKT point was reached;
+        ``failed`` when the merit is not finite at the start, bounds-only constraints).
     """
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _restarted(fun_and_grad, hessian, x0, constraints, options, restart_every)
+
+
+def _restarted(
+    fun_and_grad,  # noqa: ANN001
+    hessian,  # noqa: ANN001
+    x0: np.ndarray,
+    constraints: LinearConstraints,
+    options: BFGSOptions,
+    restart_every: int,
+) -> RestartedResult:
     budget = options.max_iterations
     inner = replace(options, max_iterations=max(1, min(restart_every, budget)))
     x, total, restarts = np.array(x0, dtype=float), 0, 0
     known: tuple[float, np.ndarray] | None = None
+    prep = constraints._prepared(x.shape[0])
+    if not prep.has_general:
+        # The start's merit, once (the first restart reuses it): a value or gradient that
+        # is not finite (a weight so large that it overflows) ends the solve, ``failed``.
+        x = np.minimum(np.maximum(x, prep.lower), prep.upper)
+        f0, g0 = fun_and_grad(x)
+        g0 = np.asarray(g0, dtype=float)
+        if not (math.isfinite(f0) and np.isfinite(g0).all()):
+            return RestartedResult(_failed(x, f0, g0, prep.n), 0, 0)
+        known = (float(f0), g0)
+    # (iterations so far, f) after each restart, for the stall rule.
+    history: list[tuple[int, float]] = []
     while True:
-        res = minimize_projection(
-            fun_and_grad, x, constraints, inner, H0=_inverse(hessian(x)), start=known
-        )
+        # A non-finite Hessian (an overflowing weight) gives None: the plain method, c I.
+        h0 = _inverse(hessian(x))
+        res = minimize_projection(fun_and_grad, x, constraints, inner, H0=h0, start=known)
         total += res.iterations
         restarts += 1
         x = res.x
         known = (res.fun, res.grad)
         if res.status != "max_iterations" or total >= budget:
             return RestartedResult(res, total, restarts)
+        if _stalled(history, total, res.fun):
+            res = replace(
+                res,
+                status="no_descent",
+                message=f"merit fell by less than {STALL_DECREASE:g} (1 + |f|) over the "
+                f"last {STALL_WINDOW} iterations",
+            )
+            return RestartedResult(res, total, restarts)
+
+
+def _failed(x: np.ndarray, f: float, g: np.ndarray, n: int) -> ProjectionResult:
+    """The result of a solve whose merit is not finite at its start."""
+    return ProjectionResult(
+        x=x.copy(),
+        fun=float(f),
+        grad=g.copy(),
+        status="failed",
+        message="the merit is not finite at the start (an overflowing weight or value)",
+        iterations=0,
+        n_evaluations=1,
+        active=(),
+        multipliers=np.zeros(0),
+        projected_grad=np.zeros(n),
+        n_bfgs=0,
+        n_dfp=0,
+        n_added=0,
+        n_dropped=0,
+        n_resets=0,
+        n_skipped=0,
+    )
+
+
+def _stalled(history: list[tuple[int, float]], total: int, f: float) -> bool:
+    """Append (total, f); whether f fell by too little over the last STALL_WINDOW iterations.
+
+    The rule of :func:`~posture.solvers.projection.newton.projected_newton`: a restarted
+    solve creeping along a kink of the merit (an angular constraint's max(0, .) at the edge
+    of its tolerance) gains 1e-7 of its value per restart for hundreds of restarts.
+    """
+    history.append((total, f))
+    if not math.isfinite(f):
+        return False
+    for then, f_then in reversed(history[:-1]):
+        if total - then >= STALL_WINDOW:
+            return f_then - f <= STALL_DECREASE * (1.0 + abs(f))
+    return False

@@ -470,7 +470,7 @@ class NewtonMerit:
         """
         model = self._model
         if model is None:
-            return newton_step(h, g, free)
+            return newton_step(h, g, free, self.max_step)
         h0, g0, c, a, extra, lam, mu, x = model
         n = g0.size
         cap = self.max_step

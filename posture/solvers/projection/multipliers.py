@@ -151,6 +151,7 @@ def method_of_multipliers(
     opt: MultiplierOptions,
     schedule: bool,
     estimate: bool,
+    give_up: bool | None = None,
 ) -> MultiplierResult:
     """The method of multipliers on a merit from x, with one inner minimiser.
 
@@ -169,6 +170,9 @@ def method_of_multipliers(
             (if ``estimate``), the give-up rule (:data:`GIVE_UP`) and the restoration of
             nearly feasible stalls (:func:`_restore`); a :class:`NewtonMerit` only.
         estimate: See ``schedule``.
+        give_up: The give-up rule alone (default: ``schedule``): stop when an inner solve
+            stalled (``no_descent``) with a hard goal farther than :data:`GIVE_UP`
+            tolerances, or found no descent at all while infeasible.
 
     Returns:
         The first feasible point whose inner solve converged, else the least violating one.
@@ -180,6 +184,7 @@ def method_of_multipliers(
     prev_ball, prev_ang = np.inf, np.inf
     best: tuple[float, np.ndarray, str] | None = None
     stalled, last_worst = 0, np.inf
+    give_up = schedule if give_up is None else give_up
     tol = max(gtol, INNER_GTOL) if schedule else gtol
     if schedule and estimate and merit.violations(x)[2] <= ESTIMATE_WITHIN:
         _estimate_newton_multipliers(merit, x, 1.0)
@@ -188,6 +193,11 @@ def method_of_multipliers(
         x, status, its = inner(x, tol)
         iterations += its
         balls, ang, worst = merit.violations(x)
+        if status == "failed":
+            # The merit is not finite at x (an overflowing weight): nothing to iterate on.
+            if best is None or worst < best[0]:
+                best = (worst, x.copy(), status)
+            break
         if worst <= 1.0 and status != "max_iterations" and tol > gtol:
             x, status, its = inner(x, gtol)
             iterations += its
@@ -200,12 +210,13 @@ def method_of_multipliers(
         last_worst = worst
         if stalled >= 2:
             break
-        if schedule and status == "no_descent":
+        if give_up and status == "no_descent":
             # Blocked: the inner solve stalled (creeping along an obstacle) with a hard
             # goal still far away, or found no descent at all (a link through a thin
             # board, where the distance is flat); a larger penalty only presses harder.
             if worst > GIVE_UP or (worst > 1.0 and its <= 1):
                 break
+        if schedule and status == "no_descent":
             if 1.0 < worst <= RESTORE_WITHIN:
                 x, worst = _restore(merit, x)
                 if worst < best[0]:
@@ -269,8 +280,11 @@ def solve_with_multipliers(
         run = minimize_restarted(merit, merit.hessian, x, constraints, opt.inner, restart)
         return run.last.x, run.last.status, run.iterations
 
+    # The give-up rule of the Newton schedule: with the stall rule of minimize_restarted an
+    # unreachable goal's inner solves end ``no_descent`` far from it, and each further
+    # penalty increase cost as much as the first solve (issue 15's random suite).
     return method_of_multipliers(
-        merit, inner, np.array(x0, dtype=float), opt, schedule=False, estimate=False
+        merit, inner, np.array(x0, dtype=float), opt, schedule=False, estimate=False, give_up=True
     )
 
 
@@ -417,30 +431,45 @@ def solve_fused(
     and of :func:`~posture.solvers.projection.newton.projected_newton` (without its stall
     rule and step bound).
 
+    A merit that overflows (numba's linear algebra refuses non-finite matrices, or the
+    result is not finite) gives x0 with status ``failed`` (feasible only without hard goals).
+
     Returns:
         The last inner result (its gradient not kept), whether every hard goal is within
         tolerance, the outer iterations and the total inner iterations.
     """
     model, goals, quad, tolerance, work = merit.native_problem()
-    x, f, status, feasible, outer, total, evaluations = kernels.solve(
-        np.ascontiguousarray(x0, dtype=float),
-        merit.lower,
-        merit.upper,
-        max_iterations,
-        gtol,
-        penalty,
-        max_outer,
-        feasibility_first,
-        model,
-        goals,
-        quad,
-        tolerance,
-        work,
-        INNER_GTOL,
-        ESTIMATE_WITHIN,
-        predictor,
-    )
+    start = np.ascontiguousarray(x0, dtype=float)
+    try:
+        x, f, status, feasible, outer, total, evaluations = kernels.solve(
+            start,
+            merit.lower,
+            merit.upper,
+            max_iterations,
+            gtol,
+            penalty,
+            max_outer,
+            feasibility_first,
+            model,
+            goals,
+            quad,
+            tolerance,
+            work,
+            INNER_GTOL,
+            ESTIMATE_WITHIN,
+            predictor,
+        )
+    except np.linalg.LinAlgError:
+        # numba's linear algebra refuses non-finite matrices: a weight so large that the
+        # merit overflows (issue 18: a soft goal of weight 1e308). No finite iterate.
+        x, f, status, feasible, outer, total, evaluations = start, math.nan, -1, False, 0, 0, 0
+    if not np.isfinite(x).all():
+        x, status, feasible = start, -1, False
     merit.evaluations += int(evaluations)
+    if status == -1:
+        res = NewtonResult(start, math.nan, np.zeros_like(start), "failed", 0, merit.evaluations)
+        # Without hard goals there is nothing to be infeasible: the status stays failed.
+        return res, not merit.hard, 0, 0
     res = NewtonResult(
         x, f, np.zeros_like(x), kernels.STATUS[status], int(total), merit.evaluations
     )

@@ -29,7 +29,8 @@ class NewtonResult:
         x: Final variables, (n,).
         f: Merit value at x.
         g: Merit gradient at x, (n,).
-        status: ``kkt``, ``max_iterations`` or ``no_descent``.
+        status: ``kkt``, ``max_iterations``, ``no_descent`` or ``failed`` (the merit is
+            not finite at the start).
         iterations: Iterations (Step 3 passes).
         evaluations: Merit evaluations.
     """
@@ -58,29 +59,74 @@ def _eigen_lift(h: np.ndarray) -> np.ndarray:
 
 
 def lifted_inverse(h: np.ndarray) -> np.ndarray:
-    """Inverse of h, its eigenvalues lifted positive where it is not positive definite."""
+    """Inverse of h, its eigenvalues lifted positive where it is not positive definite.
+
+    A matrix with a non-finite entry, or whose eigenvalues do not converge, gives the
+    identity (the metric of a gradient step).
+    """
+    if not np.isfinite(h).all():
+        return np.eye(h.shape[0])
     try:
         low = np.linalg.cholesky(h)
     except np.linalg.LinAlgError:
-        vals, vecs = np.linalg.eigh(0.5 * (h + h.T))
+        try:
+            vals, vecs = np.linalg.eigh(0.5 * (h + h.T))
+        except np.linalg.LinAlgError:
+            return np.eye(h.shape[0])
         floor = 1e-6 * max(float(np.abs(vals).max(initial=0.0)), 1.0)
         return (vecs / np.maximum(np.abs(vals), floor)) @ vecs.T
     inv_low = np.linalg.inv(low)
     return inv_low.T @ inv_low
 
 
-def newton_step(h: np.ndarray, g: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """Newton step on the free joints, -Z (Z^T H Z)^-1 Z^T g, eigenvalues lifted positive."""
+def newton_step(
+    h: np.ndarray, g: np.ndarray, free: np.ndarray, cap: float = math.inf
+) -> np.ndarray:
+    """Newton step on the free joints, -Z (Z^T H Z)^-1 Z^T g, eigenvalues lifted positive.
+
+    With a step bound ``cap``, a step longer than it is recomputed with the eigenvalues
+    floored at ||Z^T g|| / cap (a Levenberg-Marquardt damping that makes ||s||_2 <= cap):
+    directions of strong curvature keep their Newton step, nearly flat ones (a
+    rank-deficient Gauss-Newton matrix: an unreachable goal, more joints than residuals)
+    no longer swamp it. Scaling the undamped step down instead points it along those flat
+    directions, where the gradient has almost no component, and the solve creeps. Near a
+    minimum ||g|| -> 0 and the step is Newton's.
+
+    Where no Newton step can be formed (a Hessian with a non-finite entry, eigenvalues
+    that do not converge) it is the steepest-descent step -Z Z^T g: the line search and
+    the step bound then scale it.
+    """
     s = np.zeros_like(g)
     if free.any():
         hf = h[np.ix_(free, free)]
+        gf = g[free]
+        if not (np.isfinite(hf).all() and np.isfinite(gf).all()):
+            s[free] = -np.nan_to_num(gf, nan=0.0, posinf=0.0, neginf=0.0)
+            return s
         try:
-            s[free] = -np.linalg.solve(lift(hf), g[free])
+            s[free] = -np.linalg.solve(lift(hf), gf)
         except np.linalg.LinAlgError:
             # Cholesky can pass on a numerically singular H (condition ~1e17) that LU then
-            # refuses: lift its eigenvalues as for an indefinite one.
-            s[free] = -np.linalg.solve(_eigen_lift(hf), g[free])
+            # refuses: lift its eigenvalues as for an indefinite one (condition <= 1e6).
+            try:
+                s[free] = -np.linalg.solve(_eigen_lift(hf), gf)
+            except np.linalg.LinAlgError:
+                s[free] = -gf
+                return s
+        if float(np.abs(s).max()) > cap:
+            s[free] = _damped(hf, gf, cap)
     return s
+
+
+def _damped(h: np.ndarray, g: np.ndarray, cap: float) -> np.ndarray:
+    """-(H lifted, eigenvalues >= ||g|| / cap)^-1 g: a step of length at most cap."""
+    try:
+        vals, vecs = np.linalg.eigh(0.5 * (h + h.T))
+    except np.linalg.LinAlgError:
+        return -g * (cap / max(float(np.abs(g).max()), 1e-300))
+    top = float(np.abs(vals).max(initial=0.0))
+    floor = max(1e-6 * max(top, 1.0), math.sqrt(float(g @ g)) / cap)
+    return -(vecs / np.maximum(np.abs(vals), floor)) @ (vecs.T @ g)
 
 
 def projected_newton(
@@ -99,6 +145,10 @@ def projected_newton(
     merit fell by less than :data:`STALL_DECREASE` (1 + |f|) over :data:`STALL_WINDOW`
     iterations (creeping along a kink, a link pressed against an obstacle's edge).
 
+    A merit value or gradient that is not finite at x0 (a weight so large that it
+    overflows) ends the solve at once with status ``failed``; a trial point where it is not
+    finite fails the sufficient-decrease test, so the line search backtracks.
+
     Args:
         merit: The merit function.
         x0: Start (n,); clipped to the bounds.
@@ -109,12 +159,27 @@ def projected_newton(
     Returns:
         The final point and why the method stopped.
     """
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _projected_newton(merit, x0, max_iterations, gtol, delta1)
+
+
+def _projected_newton(
+    merit,  # noqa: ANN001
+    x0: np.ndarray,
+    max_iterations: int,
+    gtol: float,
+    delta1: float,
+) -> NewtonResult:
     stall_window, stall_decrease = STALL_WINDOW, STALL_DECREASE
-    direction = getattr(merit, "direction", None) or newton_step
     cap = getattr(merit, "max_step", math.inf)
+    direction = getattr(merit, "direction", None) or (
+        lambda h, g, free: newton_step(h, g, free, cap)
+    )
     lo, hi = merit.lower, merit.upper
     x = np.clip(x0, lo, hi)
     f, g, h = merit(x, hessian=True)
+    if not (math.isfinite(f) and np.isfinite(g).all()):
+        return NewtonResult(x, f, g, "failed", 0, merit.evaluations)
     status = "max_iterations"
     it = 0
     history = [f]
@@ -139,7 +204,7 @@ def projected_newton(
             xt = np.clip(x + gamma * s, lo, hi)
             ft, gt, ht = merit(xt, hessian=trial == 0)
             decrease = float(g @ (xt - x))
-            if decrease < 0.0 and ft <= f + delta1 * decrease:
+            if decrease < 0.0 and ft <= f + delta1 * decrease and np.isfinite(gt).all():
                 found = (xt, ft, gt, ht)
                 break
             # Quadratic model along the arc through f(0), its slope and f(gamma).
@@ -158,6 +223,9 @@ def projected_newton(
         x, f, g, h = found
         if h is None:
             f, g, h = merit(x, hessian=True)
+        if not np.isfinite(h).all():
+            # Overflow in the curvature alone: keep the gradient's metric.
+            h = np.eye(x.size)
         # Rounding-level progress: the projected gradient cannot get below gtol in this
         # floating-point neighbourhood (the active set flips between equally good faces).
         if moved <= 1e-12 * (1.0 + float(np.abs(x).max())) or gained <= 1e-15 * (1.0 + abs(f)):

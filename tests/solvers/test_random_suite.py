@@ -1,0 +1,330 @@
+"""The randomised suite of issue 15 (``benchmarks/random_suite.py``) and the crashes it found.
+
+- The generator: every task is a valid task file, every goal kind of the registry is drawn,
+  and the targets it calls known reachable are attained at the posture they came from.
+- A fixed-seed subset solved with ``projection`` (slow): no exception, every status a key
+  of ``STATUSES``, the joint limits held, every known-reachable task's hard goals reached.
+- Regressions: the merits that overflow (issue 18: a soft goal of weight 1e308) end in
+  status ``failed`` on each inner path instead of ``LinAlgError``; the Newton step with a
+  singular, indefinite or non-finite matrix; the step bound as a damping; the stall rule
+  of the restarted BFGS solve; the give-up rule of the BFGS multiplier loop; issue 18's
+  head_top pose reproduction.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import posture
+from posture.result import STATUSES
+from posture.solvers.projection.bfgs import BFGSOptions, minimize_restarted
+from posture.solvers.projection.constraints import LinearConstraints
+from posture.solvers.projection.multipliers import MultiplierOptions, method_of_multipliers
+from posture.solvers.projection.newton import newton_step, projected_newton
+from posture.task import Task
+from posture.terms.registry import goal_kinds
+
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "random_suite.py"
+
+
+@pytest.fixture(scope="module")
+def suite():  # noqa: ANN201 - the benchmark module
+    spec = importlib.util.spec_from_file_location("random_suite", _PATH)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["random_suite"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def workspaces(suite):  # noqa: ANN001, ANN201
+    return {name: suite.Workspace(name) for name in ("full_body", "iowa15")}
+
+
+# ---------------------------------------------------------------------------------------
+# The generator
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["full_body", "iowa15"])
+def test_generated_tasks_are_task_files_with_every_goal_kind(suite, workspaces, name) -> None:  # noqa: ANN001
+    kinds, costs, hard, soft = set(), set(), 0, 0
+    for i in range(60):
+        mapping, _ = suite.make_task(name, 0, i, workspaces[name])
+        task = Task.from_dict(mapping)  # raises on anything a task file may not hold
+        kinds |= {g.kind for g in task.goals}
+        costs |= {c.kind for c in task.costs}
+        hard += sum(g.hard for g in task.goals)
+        soft += sum(not g.hard for g in task.goals)
+        frames = [g.frame for g in task.goals]
+        assert len(set(frames)) == len(frames)
+    assert kinds == set(goal_kinds())
+    assert costs == set(suite.COST_KINDS)
+    assert hard > 10 and soft > 10
+
+
+def test_a_task_is_the_same_in_a_subset(suite, workspaces) -> None:  # noqa: ANN001
+    first, _ = suite.make_task("full_body", 0, 17, workspaces["full_body"])
+    again, _ = suite.make_task("full_body", 0, 17, workspaces["full_body"])
+    other, _ = suite.make_task("full_body", 1, 17, workspaces["full_body"])
+    assert first == again
+    assert first != other
+
+
+@pytest.mark.parametrize("name", ["full_body", "iowa15"])
+def test_known_reachable_targets_hold_at_their_posture(suite, workspaces, name) -> None:  # noqa: ANN001
+    checked = 0
+    for i in range(80):
+        mapping, meta = suite.make_task(name, 0, i, workspaces[name])
+        if not meta["known_reachable"]:
+            continue
+        task = Task.from_dict(mapping)
+        ev = task.evaluate(meta["q_star"])
+        for goal, detail in zip(task.goals, ev.goal_details, strict=True):
+            assert detail["reached"], (i, goal.kind, detail)
+        checked += 1
+    assert checked >= 20
+
+
+def test_far_targets_are_beyond_the_frame_span(suite, workspaces) -> None:  # noqa: ANN001
+    ws = workspaces["full_body"]
+    human = ws.human
+    far = 0
+    for i in range(80):
+        mapping, meta = suite.make_task("full_body", 0, i, ws)
+        for goal, mode in zip(mapping["goals"], meta["modes"], strict=True):
+            if mode == "far" and goal["kind"] == "position":
+                centre, radius, _ = ws.clouds[goal["frame"]]
+                assert np.linalg.norm(np.array(goal["target"]) - centre) >= 1.3 * radius
+                # Farther than the frame ever got at 400 random postures of its chain.
+                chain = np.array(human.chain(goal["frame"]))
+                assert chain.size
+                far += 1
+    assert far >= 3
+
+
+# ---------------------------------------------------------------------------------------
+# A fixed-seed subset solved (slow: tens of seconds to minutes on a loaded machine)
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, count", [("full_body", 30), ("iowa15", 15)])
+def test_random_subset_solves_cleanly(suite, workspaces, name, count) -> None:  # noqa: ANN001
+    unreached = []
+    for i in range(count):
+        mapping, meta = suite.make_task(name, 0, i, workspaces[name])
+        record = suite.solve_one(mapping, meta, ipopt=False)
+        assert record["exception"] is None, (i, record["exception"])
+        assert record["status"] in STATUSES
+        assert record["limits_held"], i
+        if meta["known_reachable"] and all(record["hard"]):
+            if not record["hard_reached"]:
+                unreached.append(i)
+    # Every known-reachable task with only hard goals reached: the targets exist.
+    assert unreached == []
+
+
+# ---------------------------------------------------------------------------------------
+# Regressions of the crashes the suite found
+# ---------------------------------------------------------------------------------------
+
+_HUGE = 1e308
+_OVERFLOW_TASKS = {
+    # fused (compiled kernels): numba refused the non-finite matrix (LinAlgError)
+    "compiled": {
+        "goals": [
+            {"kind": "position", "frame": "right_grip", "target": [0.4, -0.2, 0.2], "weight": _HUGE}
+        ],
+        "costs": [{"kind": "discomfort"}],
+    },
+    # NumPy Newton: NaN steps, warnings, a meaningless no_descent
+    "newton": {
+        "goals": [
+            {"kind": "orientation", "frame": "right_grip", "target": [0, 0, 0, 1], "weight": _HUGE},
+            {"kind": "position", "frame": "left_grip", "target": [0.4, 0.2, 0.2], "hard": True},
+        ]
+    },
+    # BFGS: InvalidInput "fun_and_grad returned a non-finite f or gradient at x0"
+    "bfgs": {
+        "goals": [
+            {"kind": "position", "frame": "right_grip", "target": [0.4, -0.2, 0.2], "weight": _HUGE}
+        ],
+        "costs": [{"kind": "potential_energy"}],
+    },
+}
+
+
+@pytest.mark.parametrize("path", sorted(_OVERFLOW_TASKS))
+def test_an_overflowing_weight_fails_cleanly(path: str) -> None:
+    task = Task.from_dict({"human": "full_body", **_OVERFLOW_TASKS[path]})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        res = posture.solve(task, "projection")
+    assert res.info["path"] == path
+    assert res.status == "failed"
+    assert res.limits_held()
+    assert np.isfinite(res.q).all()
+
+
+def test_issue_18_head_top_pose_solves() -> None:
+    # Issue 18: LinAlgError: Singular matrix in the Newton step for this task.
+    task = Task.from_dict(
+        {
+            "human": "full_body",
+            "goals": [
+                {
+                    "kind": "pose",
+                    "frame": "head_top",
+                    "target": [2.0, 1.8, -1.3],
+                    "rotation": [0.0, 0.0, 0.0, 1.0],
+                }
+            ],
+        }
+    )
+    res = posture.solve(task, "projection")
+    assert res.status in STATUSES
+    assert res.limits_held()
+    assert not res.reached  # 2.9 m from the pelvis: out of reach
+
+
+def test_newton_step_of_singular_indefinite_and_non_finite_matrices() -> None:
+    g = np.array([1.0, -2.0, 0.5])
+    free = np.ones(3, dtype=bool)
+    singular = np.outer([1.0, 1.0, 0.0], [1.0, 1.0, 0.0])  # rank one, PSD
+    indefinite = np.diag([1.0, -3.0, 1e-20])
+    for h in (singular, indefinite, np.zeros((3, 3))):
+        s = newton_step(h, g, free)
+        assert np.isfinite(s).all()
+        assert float(g @ s) < 0.0
+    # A Cholesky factor exists but LU calls the matrix singular (condition ~1e17).
+    near = np.array([[1.0, 1.0], [1.0, 1.0 + 1e-16]])
+    s = newton_step(near, g[:2], free[:2])
+    assert np.isfinite(s).all() and float(g[:2] @ s) < 0.0
+    # Non-finite curvature: the steepest-descent step.
+    bad = np.full((3, 3), np.nan)
+    np.testing.assert_array_equal(newton_step(bad, g, free), -g)
+    # Only free joints move.
+    held = np.array([True, False, True])
+    assert newton_step(np.eye(3), g, held)[1] == 0.0
+
+
+def test_newton_step_bound_damps_instead_of_scaling() -> None:
+    # Gauss-Newton matrix of one residual in two joints plus a trace of curvature: the
+    # undamped step is 1e6 long along the flat direction.
+    h = np.array([[1.0, 0.0], [0.0, 1e-6]])
+    g = np.array([1.0, 1e-3])
+    free = np.ones(2, dtype=bool)
+    raw = newton_step(h, g, free)
+    damped = newton_step(h, g, free, cap=0.3)
+    assert abs(raw[1]) > 100.0
+    assert np.linalg.norm(damped) <= 0.3 + 1e-12
+    # Scaled down, the raw step would move joint 0 by 3e-4 rad; damped it keeps most of
+    # the gradient's direction.
+    cosine = -float(g @ damped) / (np.linalg.norm(g) * np.linalg.norm(damped))
+    assert cosine > 0.9
+    # Within the bound the step is Newton's.
+    np.testing.assert_allclose(newton_step(np.eye(2), 0.1 * g, free, cap=0.3), -0.1 * g)
+
+
+class _Overflow:
+    lower = -np.ones(2)
+    upper = np.ones(2)
+    evaluations = 0
+
+    def __call__(self, x, hessian=False):  # noqa: ANN001, ANN204
+        self.evaluations += 1
+        return math.inf, np.array([math.inf, 0.0]), np.full((2, 2), math.nan)
+
+
+def test_projected_newton_fails_on_a_non_finite_start() -> None:
+    res = projected_newton(_Overflow(), np.zeros(2))
+    assert res.status == "failed"
+    assert res.iterations == 0
+
+
+def test_restarted_bfgs_stops_when_it_stalls() -> None:
+    # f = sum x^4 from x = 1: each restart's Newton-like steps shrink x by a third, so f
+    # falls below rounding of (1 + |f|) long before the gradient reaches gtol = 1e-30.
+    def fun(x):  # noqa: ANN001, ANN202
+        return float(np.sum(x**4)), 4.0 * x**3
+
+    def hess(x):  # noqa: ANN001, ANN202
+        return np.diag(12.0 * x**2 + 1e-300)
+
+    opts = BFGSOptions(max_iterations=500, gtol=1e-30, update="bfgs")
+    run = minimize_restarted(fun, hess, np.ones(3), LinearConstraints(), opts, 1)
+    assert run.last.status == "no_descent"
+    assert "over the last" in run.last.message
+    assert run.iterations < 60
+
+
+def test_restarted_bfgs_fails_on_a_non_finite_start() -> None:
+    def fun(x):  # noqa: ANN001, ANN202
+        return math.inf, np.full(x.size, math.inf)
+
+    opts = BFGSOptions(max_iterations=50, gtol=1e-8, update="bfgs")
+    bounds = LinearConstraints(lower=-np.ones(2), upper=np.ones(2))
+    run = minimize_restarted(fun, lambda x: np.eye(2), np.zeros(2), bounds, opts, 5)
+    assert run.last.status == "failed"
+    assert run.iterations == 0
+
+
+class _FarMerit:
+    """A merit whose hard goal stays about 1e4 tolerances away, 10 % closer per solve."""
+
+    mu_ball = mu_ang = 0.0
+    lam_ball: list = []
+    lam_ang = np.zeros(0)
+    evaluations = 0
+
+    def violations(self, x):  # noqa: ANN001, ANN201
+        return [], np.zeros(0), 1e4 * 0.9 ** (-float(x[0]))
+
+
+def test_bfgs_multipliers_give_up_on_an_unreachable_goal() -> None:
+    # Issue 15's suite: a hard goal 2-3 m away with a cost without curvature (the BFGS
+    # inner path) took 6-7 outer iterations of hundreds of inner ones per attempt, each
+    # inner solve ending no_descent far from the goal.
+    calls = []
+
+    def inner(x, tol):  # noqa: ANN001, ANN202
+        calls.append(tol)
+        return x - 1.0, "no_descent", 50
+
+    opt = MultiplierOptions()
+    out = method_of_multipliers(_FarMerit(), inner, np.zeros(2), opt, False, False, give_up=True)
+    assert out.outer == 1 and len(calls) == 1 and not out.feasible
+    calls.clear()
+    method_of_multipliers(_FarMerit(), inner, np.zeros(2), opt, False, False, give_up=False)
+    assert len(calls) > 5  # the loop without the rule: a penalty increase per outer
+
+
+def test_bfgs_path_on_an_unreachable_goal_stays_cheap() -> None:
+    task = Task.from_dict(
+        {
+            "human": "full_body",
+            "goals": [
+                {
+                    "kind": "position",
+                    "frame": "right_grip",
+                    "target": [1.8, -1.5, 0.9],
+                    "hard": True,
+                }
+            ],
+            "costs": [{"kind": "potential_energy", "weight": 0.1}],
+        }
+    )
+    res = posture.solve(task, "projection")
+    assert res.info["path"] == "bfgs"
+    assert res.status == "infeasible"
+    assert res.limits_held()
+    # 2,712 iterations before the stall and give-up rules (4 starts x 2 attempts), 688 after.
+    assert res.iterations < 1500
