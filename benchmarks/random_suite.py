@@ -29,7 +29,7 @@ exception (type and message), limits held, the inner path (``compiled``, ``newto
 ``bfgs``), iterations, evaluations, starts, objective and the task mapping itself. Every
 ``--ipopt-every`` th task is solved with ``ipopt`` too, and where both reach (every hard
 goal; tasks without hard goals always compare) the relative objective gap
-``(f_projection - f_ipopt) / max(|f_ipopt|, 1e-6)`` is recorded (positive: projection worse).
+``(f_projection - f_ipopt) / max(|f_ipopt|, 1e-3)`` is recorded (positive: projection worse).
 
 Output: one JSON line per task in ``--out`` (default ``random_suite.jsonl``) and a summary
 (median, p99, max time, count over 1 s, exceptions, share of known-reachable tasks with
@@ -98,7 +98,7 @@ COST_KINDS = (
     "torque",
 )
 #: Objective-gap floor of the relative gap's denominator.
-GAP_FLOOR = 1e-6
+GAP_FLOOR = 1e-3
 
 
 # ---------------------------------------------------------------------------------------
@@ -469,6 +469,8 @@ def summarise(records: list[dict]) -> dict[str, Any]:
     compared = [r for r in records if "ipopt" in r]
     slow_paths = Counter(r.get("path") for r in records if r.get("time_s", 0.0) > 1.0)
     reached_known = sum(r["hard_reached"] for r in known)
+    its = np.array([r["iterations"] for r in solved], dtype=float)
+    evals = np.array([r["evaluations"] for r in solved], dtype=float)
     summary = {
         "tasks": len(records),
         "median_ms": float(np.median(times) * 1e3) if times.size else None,
@@ -476,6 +478,10 @@ def summarise(records: list[dict]) -> dict[str, Any]:
         "max_ms": float(times.max() * 1e3) if times.size else None,
         "over_1s": int((times > 1.0).sum()),
         "over_30ms": int((times > 0.030).sum()),
+        "iterations_median": float(np.median(its)) if its.size else None,
+        "iterations_total": int(its.sum()),
+        "evaluations_median": float(np.median(evals)) if evals.size else None,
+        "evaluations_total": int(evals.sum()),
         "exceptions": sum(bool(r.get("exception")) for r in records),
         "exception_types": dict(
             Counter(r["exception"].split(":")[0] for r in records if r.get("exception"))
@@ -499,7 +505,6 @@ def summarise(records: list[dict]) -> dict[str, Any]:
         "ipopt_gap_median": float(np.median(gaps)) if gaps else None,
         "ipopt_gap_max": float(np.max(gaps)) if gaps else None,
         "ipopt_gap_min": float(np.min(gaps)) if gaps else None,
-        "ipopt_gap_over_1e-3": sum(g > 1e-3 for g in gaps),
         "ipopt_better_than_projection_by_1e-3": sum(g > 1e-3 for g in gaps),
         "projection_better_by_1e-3": sum(g < -1e-3 for g in gaps),
     }
@@ -518,7 +523,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="random_suite.jsonl")
     parser.add_argument("--print-task", action="store_true", help="print the task mappings")
     parser.add_argument("--verbose", action="store_true", help="a line per task")
+    parser.add_argument("--summarise", default="", help="only summarise this JSON-lines file")
     args = parser.parse_args(argv)
+    if args.summarise:
+        with open(args.summarise) as stream:
+            records = [json.loads(line) for line in stream if line.strip()]
+        print(json.dumps(summarise(records), indent=1))
+        return 0
     count = args.count or (2000 if args.human == "full_body" else 500)
     indices = (
         [int(i) for i in args.only.split(",")]

@@ -328,3 +328,63 @@ def test_bfgs_path_on_an_unreachable_goal_stays_cheap() -> None:
     assert res.limits_held()
     # 2,712 iterations before the stall and give-up rules (4 starts x 2 attempts), 688 after.
     assert res.iterations < 1500
+
+
+def test_orientation_rows_have_their_gauss_newton_curvature(full_body) -> None:  # noqa: ANN001
+    from posture.goals.goal import chord
+    from posture.solvers.projection.merit import _squared_row_blocks
+
+    rng = np.random.default_rng(3)
+    task = Task.from_dict(
+        {
+            "human": "full_body",
+            "goals": [
+                {"kind": "orientation", "frame": "right_grip", "target": [0, 0, 0, 1], "hard": True}
+            ],
+        }
+    )
+    goal = task.goals[0]
+    idx = task.active
+    q = task.initial.copy()
+    q[idx] += rng.normal(scale=0.02, size=idx.size)
+    target = full_body.frame_rotation(q, "right_grip")
+    # The goal's tolerance is 1e-3 rad; put its target 2 tolerances off the posture's axes.
+    goal = goal.replace(target=target @ _rotation_about_z(2e-3))
+    kin = full_body.kinematics(q)
+    g, dg = goal.constraints(kin)
+    blocks = _squared_row_blocks(goal, kin, idx)
+    assert blocks is not None and len(blocks) == g.size
+    # Finite-difference Hessian of each row g_i over the active joints.
+    step = 1e-6
+    for i, (scale, jac) in enumerate(blocks):
+        assert scale == pytest.approx(1.0 / chord(goal.tolerance) ** 2)
+        fd = np.zeros((idx.size, idx.size))
+        for j in range(idx.size):
+            qp, qm = q.copy(), q.copy()
+            qp[idx[j]] += step
+            qm[idx[j]] -= step
+            fd[:, j] = (
+                goal.constraints(full_body.kinematics(qp))[1][i, idx]
+                - goal.constraints(full_body.kinematics(qm))[1][i, idx]
+            ) / (2 * step)
+        gauss_newton = 2.0 * scale * jac.T @ jac
+        rank_one = np.outer(dg[i, idx], dg[i, idx]) / (2.0 * (g[i] + 1.0))
+        err_gn = np.linalg.norm(gauss_newton - fd) / np.linalg.norm(fd)
+        err_one = np.linalg.norm(rank_one - fd) / np.linalg.norm(fd)
+        assert err_gn < 0.1 < 0.5 < err_one
+
+
+def _rotation_about_z(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_hard_orientation_goal_held_at_its_tolerance_converges(suite, workspaces) -> None:  # noqa: ANN001
+    # Suite task 53: a soft look-at and a hard head orientation, effort. With the rank-one
+    # curvature of the orientation rows: 826 iterations, 4,573 evaluations; now 39 and 53.
+    mapping, _ = suite.make_task("full_body", 0, 53, workspaces["full_body"])
+    assert [g["kind"] for g in mapping["goals"]] == ["direction", "orientation"]
+    res = posture.solve(Task.from_dict(mapping), "projection")
+    assert res.info["path"] == "newton"
+    assert res.hard_goals_reached()
+    assert res.iterations < 200
