@@ -332,7 +332,7 @@ def test_bfgs_path_on_an_unreachable_goal_stays_cheap() -> None:
 
 def test_orientation_rows_have_their_gauss_newton_curvature(full_body) -> None:  # noqa: ANN001
     from posture.goals.goal import chord
-    from posture.solvers.projection.merit import _squared_row_blocks
+    from posture.solvers.projection.curvature import squared_row_blocks
 
     rng = np.random.default_rng(3)
     task = Task.from_dict(
@@ -352,7 +352,7 @@ def test_orientation_rows_have_their_gauss_newton_curvature(full_body) -> None: 
     goal = goal.replace(target=target @ _rotation_about_z(2e-3))
     kin = full_body.kinematics(q)
     g, dg = goal.constraints(kin)
-    blocks = _squared_row_blocks(goal, kin, idx)
+    blocks = squared_row_blocks(goal, kin, idx)
     assert blocks is not None and len(blocks) == g.size
     # Finite-difference Hessian of each row g_i over the active joints.
     step = 1e-6

@@ -23,6 +23,7 @@ import numpy as np
 from posture.goals import Goal, PositionGoal
 from posture.obstacles.kernels import add_point_curvature
 from posture.solvers.projection import kernels
+from posture.solvers.projection.curvature import add_row_curvature
 from posture.solvers.projection.newton import lifted_inverse, newton_step
 from posture.solvers.projection.qp import solve_qp
 from posture.solvers.state import STRUCTURES, thread_buffers
@@ -211,36 +212,6 @@ class MeritFunction:
             hess += self.mu_ang * (dg[act].T @ dg[act])
         hess[np.diag_indices(n)] += diag
         return hess
-
-
-def _squared_row_blocks(goal: Goal, kin, idx: np.ndarray) -> list | None:  # noqa: ANN001
-    """(scale, J) per constraint row g = scale |d|^2 - 1 of an orientation or pose goal.
-
-    J (3, n) is the Jacobian of d (an axis difference a_e - a_g, or the pose's position
-    difference), so 2 scale J^T J is the row's Gauss-Newton Hessian. The generic
-    dg dg^T / (2 (g + 1)) = 2 scale J^T u u^T J keeps only its part along d: across d the
-    model then sees no curvature, its steps slide along the linearised boundary off the
-    curved one, and the line search cuts them (issue 15's random suite: hundreds of inner
-    iterations of four evaluations each with a hard orientation goal held at its
-    tolerance). None for other goals (the generic form).
-    """
-    from posture.goals import OrientationGoal, PoseGoal
-    from posture.goals.goal import axis_jacobian, chord
-
-    kind = type(goal)
-    if kind is not OrientationGoal and kind is not PoseGoal:
-        return None
-    rot, jac = kin.rotation(goal.frame), kin.jacobian(goal.frame)
-    blocks = []
-    if kind is PoseGoal:
-        blocks.append((1.0 / goal.tolerance**2, jac[:3][:, idx]))
-        tolerance = goal.angle_tolerance
-    else:
-        tolerance = goal.tolerance
-    scale = 1.0 / chord(tolerance) ** 2
-    for k, _ in goal._axes():
-        blocks.append((scale, axis_jacobian(rot[:, k], jac)[:, idx]))
-    return blocks
 
 
 class NewtonMerit:
@@ -452,22 +423,8 @@ class NewtonMerit:
         row = 0
         for goal, direction in zip(self.angular, self._direction, strict=True):
             count = 1 if direction else goal.constraints(kin)[0].size
-            blocks = None
-            if not direction and np.any(t[row : row + count] > 0.0):
-                blocks = _squared_row_blocks(goal, kin, idx)
-            for i in range(row, row + count):
-                if t[i] <= 0.0:
-                    continue
-                if direction:
-                    r = goal.residual(kin)
-                    jac = goal.jacobian(kin)[:, idx]
-                    scale = (g[i] + 1.0) / max(float(r @ r), 1e-300)
-                    h += t[i] * 2.0 * scale * (jac.T @ jac)
-                elif blocks is not None:
-                    scale, jac = blocks[i - row]
-                    h += t[i] * 2.0 * scale * (jac.T @ jac)
-                else:
-                    h += t[i] * np.outer(dg[i], dg[i]) / (2.0 * max(g[i] + 1.0, 1e-12))
+            sl = slice(row, row + count)
+            add_row_curvature(goal, direction, kin, idx, g[sl], dg[sl], t[sl], h)
             row += count
         if state is not None:
             weights = t[row:]
