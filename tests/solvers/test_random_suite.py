@@ -388,3 +388,16 @@ def test_hard_orientation_goal_held_at_its_tolerance_converges(suite, workspaces
     assert res.info["path"] == "newton"
     assert res.hard_goals_reached()
     assert res.iterations < 200
+
+
+@pytest.mark.slow
+def test_stall_just_outside_a_tolerance_is_restored(suite, workspaces) -> None:  # noqa: ANN001
+    # iowa15 suite task 21 (known reachable: hard orientation, plane and region goals, a soft
+    # orientation, effort and discomfort): the multiplier loop stalled at 1.016 tolerances
+    # (inner solves out of iterations) and gave up, infeasible. Now the stall is finished by
+    # the Gauss-Newton restoration, as a nearly feasible no_descent stall was.
+    mapping, meta = suite.make_task("iowa15", 0, 21, workspaces["iowa15"])
+    assert meta["known_reachable"]
+    res = posture.solve(Task.from_dict(mapping), "projection")
+    assert res.hard_goals_reached()
+    assert res.limits_held()

@@ -209,6 +209,21 @@ def method_of_multipliers(
         stalled = stalled + 1 if worst > 1.0 and worst >= 0.95 * last_worst else 0
         last_worst = worst
         if stalled >= 2:
+            if schedule and 1.0 < worst <= RESTORE_WITHIN:
+                # Stalled just outside a tolerance (the inner solves ran out of iterations
+                # there): finish it as a nearly feasible no_descent stall is finished.
+                x, worst = _restore(merit, x)
+                if worst <= 1.0:
+                    return MultiplierResult(
+                        x=x,
+                        feasible=True,
+                        converged=False,
+                        status=status,
+                        outer=outer,
+                        iterations=iterations,
+                        evaluations=merit.evaluations,
+                        violation=worst,
+                    )
             break
         if give_up and status == "no_descent":
             # Blocked: the inner solve stalled (creeping along an obstacle) with a hard
