@@ -250,20 +250,40 @@ def test_projected_newton_fails_on_a_non_finite_start() -> None:
     assert res.iterations == 0
 
 
-def test_restarted_bfgs_stops_when_it_stalls() -> None:
-    # f = sum x^4 from x = 1: each restart's Newton-like steps shrink x by a third, so f
-    # falls below rounding of (1 + |f|) long before the gradient reaches gtol = 1e-30.
-    def fun(x):  # noqa: ANN001, ANN202
-        return float(np.sum(x**4)), 4.0 * x**3
+def test_restarted_bfgs_stall_rule() -> None:
+    from posture.solvers.projection.bfgs import _stalled
 
-    def hess(x):  # noqa: ANN001, ANN202
-        return np.diag(12.0 * x**2 + 1e-300)
+    def run(fs, pgs, step=5):  # noqa: ANN001, ANN202
+        history, out = [], []
+        for k, (f, pg) in enumerate(zip(fs, pgs, strict=True)):
+            out.append(_stalled(history, step * (k + 1), f, pg))
+        return out
 
-    opts = BFGSOptions(max_iterations=500, gtol=1e-30, update="bfgs")
-    run = minimize_restarted(fun, hess, np.ones(3), LinearConstraints(), opts, 1)
-    assert run.last.status == "no_descent"
-    assert "over the last" in run.last.message
-    assert run.iterations < 60
+    # Creeping along a kink: 1e-7 of f per restart, the projected gradient bouncing.
+    creep = [0.0134 - 1e-7 * k for k in range(6)]
+    assert run(creep, [0.02, 5.1, 4.4, 5.3, 3.9, 4.0])[2:] == [True] * 4
+    # As slow in f, but converging: the projected gradient halves each restart.
+    assert not any(run(creep, [0.5**k for k in range(6)]))
+    # Real progress.
+    assert not any(run([1.0 - 0.01 * k for k in range(6)], [1.0] * 6))
+
+
+def test_restarted_bfgs_stops_creeping_and_keeps_converging(suite, workspaces) -> None:  # noqa: ANN001
+    ws = workspaces["full_body"]
+    # Suite task 17: a hard foot orientation with effort and dexterity (BFGS path) crept
+    # for 4,078 iterations at its tolerance's kink (objective 0.013411).
+    mapping, _ = suite.make_task("full_body", 0, 17, ws)
+    res = posture.solve(Task.from_dict(mapping), "projection")
+    assert res.info["path"] == "bfgs" and res.hard_goals_reached()
+    assert res.iterations < 1000
+    assert res.objective < 0.01342
+    # Suite task 10: hard plane and region goals with torque and effort, reached on main in
+    # 304 iterations; a stall rule on the merit alone stopped it early and the give-up
+    # rule then called it infeasible.
+    mapping, meta = suite.make_task("full_body", 0, 10, ws)
+    assert meta["known_reachable"]
+    res = posture.solve(Task.from_dict(mapping), "projection")
+    assert res.hard_goals_reached()
 
 
 def test_restarted_bfgs_fails_on_a_non_finite_start() -> None:

@@ -450,8 +450,9 @@ def minimize_restarted(
     Step 0 with H_0 = (Gauss-Newton Hessian)^-1 at the current point keeps the metric right;
     between restarts the BFGS updates of eq. 28 refine it. ``restart_every`` large is the
     plain method. Stops (``no_descent``) when the merit fell by less than
-    ``STALL_DECREASE`` (1 + |f|) over the last ``STALL_WINDOW`` iterations, the stall rule
-    of :func:`~posture.solvers.projection.newton.projected_newton`.
+    ``STALL_DECREASE`` (1 + |f|) over the last ``STALL_WINDOW`` iterations (the stall rule
+    of :func:`~posture.solvers.projection.newton.projected_newton`) while its projected
+    gradient did not halve.
 
     Args:
         fun_and_grad: Objective, x -> (f, g).
@@ -491,8 +492,8 @@ def _restarted(
         if not (math.isfinite(f0) and np.isfinite(g0).all()):
             return RestartedResult(_failed(x, f0, g0, prep.n), 0, 0)
         known = (float(f0), g0)
-    # (iterations so far, f) after each restart, for the stall rule.
-    history: list[tuple[int, float]] = []
+    # (iterations so far, f, ||P_q g||) after each restart, for the stall rule.
+    history: list[tuple[int, float, float]] = []
     while True:
         # A non-finite Hessian (an overflowing weight) gives None: the plain method, c I.
         h0 = _inverse(hessian(x))
@@ -503,7 +504,7 @@ def _restarted(
         known = (res.fun, res.grad)
         if res.status != "max_iterations" or total >= budget:
             return RestartedResult(res, total, restarts)
-        if _stalled(history, total, res.fun):
+        if _stalled(history, total, res.fun, res.kkt_residual()):
             res = replace(
                 res,
                 status="no_descent",
@@ -535,16 +536,24 @@ def _failed(x: np.ndarray, f: float, g: np.ndarray, n: int) -> ProjectionResult:
     )
 
 
-def _stalled(history: list[tuple[int, float]], total: int, f: float) -> bool:
-    """Append (total, f); whether f fell by too little over the last STALL_WINDOW iterations.
+def _stalled(history: list[tuple[int, float, float]], total: int, f: float, pg: float) -> bool:
+    """Append (total, f, ||P_q g||); whether the solve stalled over the last STALL_WINDOW.
 
-    The rule of :func:`~posture.solvers.projection.newton.projected_newton`: a restarted
-    solve creeping along a kink of the merit (an angular constraint's max(0, .) at the edge
-    of its tolerance) gains 1e-7 of its value per restart for hundreds of restarts.
+    Stalled: f fell by less than STALL_DECREASE (1 + |f|) and the projected gradient did
+    not halve over the window. A restarted solve creeping along a kink of the merit (an
+    angular constraint's max(0, .) at the edge of its tolerance) gains 1e-7 of its value
+    per restart for hundreds of restarts at a projected gradient of order one; a solve
+    that converges slowly but surely (the gradient still shrinking) goes on.
     """
-    history.append((total, f))
+    history.append((total, f, pg))
     if not math.isfinite(f):
         return False
+    for k in range(len(history) - 2, -1, -1):
+        then, f_then, pg_then = history[k]
+        if total - then >= STALL_WINDOW:
+            since = min(entry[2] for entry in history[k + 1 :])
+            return f_then - f <= STALL_DECREASE * (1.0 + abs(f)) and since > 0.5 * pg_then
+    return False
     for then, f_then in reversed(history[:-1]):
         if total - then >= STALL_WINDOW:
             return f_then - f <= STALL_DECREASE * (1.0 + abs(f))
