@@ -111,7 +111,7 @@ def test_far_targets_are_beyond_the_frame_span(suite, workspaces) -> None:  # no
 
 
 # ---------------------------------------------------------------------------------------
-# A fixed-seed subset solved (slow: tens of seconds to minutes on a loaded machine)
+# A fixed-seed subset solved (slow: 10 min for the three slow tests on the loaded 2 cores)
 # ---------------------------------------------------------------------------------------
 
 
