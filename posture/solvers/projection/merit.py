@@ -21,6 +21,7 @@ import numpy as np
 
 from posture.goals import Goal, PositionGoal
 from posture.obstacles.kernels import add_point_curvature
+from posture.solvers.projection.curvature import add_row_curvature
 from posture.solvers.projection.newton import lifted_inverse, newton_step
 from posture.solvers.projection.qp import solve_qp
 from posture.task.reduced import ReducedProblem
@@ -417,16 +418,8 @@ class NewtonMerit:
         row = 0
         for goal, direction in zip(self.angular, self._direction, strict=True):
             count = 1 if direction else goal.constraints(kin)[0].size
-            for i in range(row, row + count):
-                if t[i] <= 0.0:
-                    continue
-                if direction:
-                    r = goal.residual(kin)
-                    jac = goal.jacobian(kin)[:, idx]
-                    scale = (g[i] + 1.0) / max(float(r @ r), 1e-300)
-                    h += t[i] * 2.0 * scale * (jac.T @ jac)
-                else:
-                    h += t[i] * np.outer(dg[i], dg[i]) / (2.0 * max(g[i] + 1.0, 1e-12))
+            sl = slice(row, row + count)
+            add_row_curvature(goal, direction, kin, idx, g[sl], dg[sl], t[sl], h)
             row += count
         if state is not None:
             weights = t[row:]
@@ -465,7 +458,7 @@ class NewtonMerit:
         """
         model = self._model
         if model is None:
-            return newton_step(h, g, free)
+            return newton_step(h, g, free, self.max_step)
         h0, g0, c, a, extra, lam, mu, x = model
         n = g0.size
         cap = self.max_step
