@@ -7,7 +7,7 @@ KERNELS_STAMP := $(VENV)/.kernels-stamp
 EXTRAS ?= dev
 # The kernel sources hashed into the AOT extension (posture.jit.SOURCES).
 KERNEL_SOURCES := posture/jit.py posture/aot.py posture/solvers/projection/kernels.py \
-	posture/obstacles/kernels.py posture/solvers/optimality.py
+	posture/obstacles/kernels.py posture/solvers/first_order.py
 
 .PHONY: demo test lint format clean install kernels kernels-jit browser
 

@@ -52,7 +52,7 @@ SOURCES = (
     "aot.py",
     "solvers/projection/kernels.py",
     "obstacles/kernels.py",
-    "solvers/optimality.py",
+    "solvers/first_order.py",
 )
 #: The extension module built by :mod:`posture.aot`.
 EXTENSION = "posture._kernels"

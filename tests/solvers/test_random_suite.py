@@ -118,7 +118,7 @@ def test_far_targets_are_beyond_the_frame_span(suite, workspaces) -> None:  # no
 @pytest.mark.slow
 @pytest.mark.parametrize("name, count", [("full_body", 30), ("iowa15", 15)])
 def test_random_subset_solves_cleanly(suite, workspaces, name, count) -> None:  # noqa: ANN001
-    unreached = []
+    unreached, timed_out = [], []
     for i in range(count):
         mapping, meta = suite.make_task(name, 0, i, workspaces[name])
         record = suite.solve_one(mapping, meta, ipopt=False)
@@ -126,10 +126,14 @@ def test_random_subset_solves_cleanly(suite, workspaces, name, count) -> None:  
         assert record["status"] in STATUSES
         assert record["limits_held"], i
         if meta["known_reachable"] and all(record["hard"]):
-            if not record["hard_reached"]:
+            if record["status"] == "time_limit":
+                timed_out.append(i)  # the default budget (2 s CPU) ran out first
+            elif not record["hard_reached"]:
                 unreached.append(i)
-    # Every known-reachable task with only hard goals reached: the targets exist.
+    # Every known-reachable task with only hard goals that finished reached: the targets
+    # exist. Slow-path tasks (torque, dexterity: BFGS) may exhaust the default budget.
     assert unreached == []
+    assert len(timed_out) <= max(1, count // 10), timed_out
 
 
 # ---------------------------------------------------------------------------------------

@@ -389,7 +389,9 @@ def _solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions, t0
     timed_out = budget.expired()
     with lock:
         check = optimality.measure(task, ev.q)
-    status = optimality.final_status(check, ev.feasible, timed_out=timed_out)
+    status = optimality.final_status(
+        check, ev.feasible, timed_out=timed_out, error=run.status == "failed"
+    )
     return Result.from_evaluation(
         ev,
         task.human,
