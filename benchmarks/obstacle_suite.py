@@ -211,7 +211,7 @@ def main() -> None:
     for e in rows["projection"]:
         paths.setdefault(e["path"], []).append(e["ms"])
     path_rows = [
-        {"path": p, "tasks": len(v), "median_ms": statistics.median(v)}
+        {"solver": p, "tasks": len(v), "median_ms": statistics.median(v)}
         for p, v in sorted(paths.items())
     ]
     hard_rows = []
@@ -278,7 +278,7 @@ def main() -> None:
             "Projection paths",
             path_rows,
             ("compiled", "median_ms"),
-            [("path", "path", ""), ("tasks", "tasks", "d"), ("median_ms", "median [ms]", ".2f")],
+            [("solver", "path", ""), ("tasks", "tasks", "d"), ("median_ms", "median [ms]", ".2f")],
         )
         record.add_table(
             "obstacle_kinds",

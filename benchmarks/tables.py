@@ -173,7 +173,11 @@ def tables(runs: list[dict[str, Any]], commit: str, include_dirty: bool = False)
     if not chosen:
         return []
     lines = [f"### Recorded runs of commit {chosen[0]['commit'][:10]}", ""]
-    for (benchmark, signature, _), entries in groups(chosen).items():
+    for (benchmark, signature, name), entries in groups(chosen).items():
+        if all(key_value(table) is None for _, table in entries):
+            # A table whose rows do not name its key solver cannot be ordered by it.
+            lines += [f"- `{benchmark}.py` table `{name}`: no run has its key figure.", ""]
+            continue
         lines += render(benchmark, signature, entries)
     return lines
 
