@@ -148,6 +148,131 @@ def _first_order(grad, x, lo, hi, ball_d, ball_r, ball_k, ball_tol, rows, free, 
     return residual, shift, count
 
 
+@_jit
+def _householder(a, col, start, v):  # noqa: ANN001, ANN202
+    """The Householder vector v (rows start..) that zeroes a[start+1:, col]; its beta."""
+    m = a.shape[0]
+    norm = 0.0
+    for i in range(start, m):
+        norm += a[i, col] * a[i, col]
+    norm = math.sqrt(norm)
+    for i in range(m):
+        v[i] = 0.0
+    if norm == 0.0:
+        return 0.0
+    alpha = -norm if a[start, col] >= 0.0 else norm
+    for i in range(start, m):
+        v[i] = a[i, col]
+    v[start] -= alpha
+    vv = 0.0
+    for i in range(start, m):
+        vv += v[i] * v[i]
+    return 0.0 if vv == 0.0 else 2.0 / vv
+
+
+@_jit
+def _reflect(a, v, beta, start, first_col):  # noqa: ANN001, ANN202
+    """a[start:, first_col:] -= beta v (v^T a) (one Householder reflection)."""
+    m, k = a.shape
+    for j in range(first_col, k):
+        s = 0.0
+        for i in range(start, m):
+            s += v[i] * a[i, j]
+        s *= beta
+        for i in range(start, m):
+            a[i, j] -= s * v[i]
+
+
+@_jit
+def _lstsq(a, b):  # noqa: ANN001, ANN202
+    """Minimum-norm least squares min ||a x - b||_2, (k,): ``np.linalg.lstsq`` without LAPACK.
+
+    Householder QR with column pivoting (rank to 1e-13 of the largest pivot), then for a
+    rank-deficient a the minimum-norm solution of R_11 y_1 + R_12 y_2 = c from the QR of
+    [R_11 R_12]^T (a complete orthogonal decomposition). numba's ``lstsq`` would load
+    SciPy's LAPACK bindings (0.2 s) at the first solve of a process.
+    """
+    m, k = a.shape
+    w = np.empty((m, k + 1))
+    for i in range(m):
+        for j in range(k):
+            w[i, j] = a[i, j]
+        w[i, k] = b[i]
+    perm = np.arange(k)
+    norms = np.zeros(k)
+    for j in range(k):
+        for i in range(m):
+            norms[j] += w[i, j] * w[i, j]
+    v = np.empty(m)
+    steps = min(m, k)
+    rank = 0
+    top = 0.0
+    for p in range(steps):
+        # The remaining column of largest norm first.
+        best, pick = -1.0, p
+        for j in range(p, k):
+            s = 0.0
+            for i in range(p, m):
+                s += w[i, j] * w[i, j]
+            norms[j] = s
+            if s > best:
+                best, pick = s, j
+        if pick != p:
+            for i in range(m):
+                w[i, p], w[i, pick] = w[i, pick], w[i, p]
+            perm[p], perm[pick] = perm[pick], perm[p]
+        beta = _householder(w, p, p, v)
+        _reflect(w, v, beta, p, p)
+        d = abs(w[p, p])
+        if p == 0:
+            top = d
+        if d <= 1e-13 * top or d == 0.0:
+            break
+        rank += 1
+    y = np.zeros(k)
+    if rank == 0:
+        return y
+    c = w[:rank, k].copy()
+    if rank == k:
+        for i in range(rank - 1, -1, -1):
+            s = c[i]
+            for j in range(i + 1, k):
+                s -= w[i, j] * y[j]
+            y[i] = s / w[i, i]
+    else:
+        # S = R[:rank, :] (rank x k); S^T = Q2 R2; y = Q2 [R2^-T c; 0].
+        st = np.zeros((k, rank))
+        for i in range(rank):
+            for j in range(i, k):
+                st[j, i] = w[i, j]
+        betas = np.zeros(rank)
+        vs = np.zeros((rank, k))
+        u = np.empty(k)
+        for p in range(rank):
+            beta = _householder(st, p, p, u)
+            _reflect(st, u, beta, p, p)
+            betas[p] = beta
+            vs[p] = u
+        z = np.zeros(k)
+        for i in range(rank):
+            s = c[i]
+            for j in range(i):
+                s -= st[j, i] * z[j]
+            z[i] = s / st[i, i]
+        for p in range(rank - 1, -1, -1):
+            s = 0.0
+            for i in range(p, k):
+                s += vs[p, i] * z[i]
+            s *= betas[p]
+            for i in range(p, k):
+                z[i] -= s * vs[p, i]
+        y = z
+    x = np.zeros(k)
+    for j in range(k):
+        x[perm[j]] = y[j]
+    return x
+
+
 @_jit(export=(F2, F1, B1))
 def _nnls(a, b, signed):  # noqa: ANN001, ANN202
     """Min ||a x - b||_2 s.t. x_j >= 0 where ``signed`` (Lawson and Hanson), (k,).
@@ -158,7 +283,7 @@ def _nnls(a, b, signed):  # noqa: ANN001, ANN202
     k = a.shape[1]
     if k == 0:
         return np.zeros(0)
-    x = np.linalg.lstsq(a, b)[0]
+    x = _lstsq(a, b)
     ok = True
     for j in range(k):
         if signed[j] and x[j] < 0.0:
@@ -169,7 +294,7 @@ def _nnls(a, b, signed):  # noqa: ANN001, ANN202
     x = np.zeros(k)
     if passive.any():
         idx = np.flatnonzero(passive)
-        sol = np.linalg.lstsq(np.ascontiguousarray(a[:, idx]), b)[0]
+        sol = _lstsq(np.ascontiguousarray(a[:, idx]), b)
         for c in range(idx.size):
             x[idx[c]] = sol[c]
     top = 1.0
@@ -181,7 +306,7 @@ def _nnls(a, b, signed):  # noqa: ANN001, ANN202
         bmax = max(bmax, abs(b[i]))
     tol = 1e-12 * top * bmax
     for _ in range(3 * k + 10):
-        w = a.T @ (b - a @ x)
+        w = np.ascontiguousarray(a.T) @ (b - a @ x)
         best, pick = tol, -1
         for j in range(k):
             if not passive[j] and w[j] > best:
@@ -191,7 +316,7 @@ def _nnls(a, b, signed):  # noqa: ANN001, ANN202
         passive[pick] = True
         for _ in range(k + 1):
             idx = np.flatnonzero(passive)
-            sol = np.linalg.lstsq(np.ascontiguousarray(a[:, idx]), b)[0]
+            sol = _lstsq(np.ascontiguousarray(a[:, idx]), b)
             z = np.zeros(k)
             for c in range(idx.size):
                 z[idx[c]] = sol[c]
