@@ -36,6 +36,8 @@ import posture  # noqa: E402
 from posture import Task  # noqa: E402
 
 LINKS = ["right_upper_arm", "right_forearm", "right_hand"]
+#: The columns of the per-path and per-kind tables after their label.
+COUNT_COLUMNS = [("tasks", "tasks", "d"), ("median_ms", "median [ms]", ".2f")]
 SOLVERS = {
     "projection": {"method": "projection"},
     "projection multistart": {"method": "projection", "strategy": "multistart", "starts": 8},
@@ -236,33 +238,15 @@ def main() -> None:
         ("clear", "clear", "%"),
         ("near_best", "within 1e-3 of best", "%"),
     ]
-    print("\n".join(peers.markdown(summary, columns)))
-    print()
-    print(
-        "\n".join(
-            peers.markdown(
-                path_rows,
-                [
-                    ("path", "projection path", ""),
-                    ("tasks", "tasks", "d"),
-                    ("median_ms", "median [ms]", ".2f"),
-                ],
-            )
-        )
-    )
-    print()
-    print(
-        "\n".join(
-            peers.markdown(
-                hard_rows,
-                [
-                    ("solver", "solver", ""),
-                    ("tasks", "tasks", "d"),
-                    ("median_ms", "median [ms]", ".2f"),
-                ],
-            )
-        )
-    )
+    path_columns = [("solver", "projection path", ""), *COUNT_COLUMNS]
+    kind_columns = [("solver", "solver", ""), *COUNT_COLUMNS]
+    for rows_, columns_ in (
+        (summary, columns),
+        (path_rows, path_columns),
+        (hard_rows, kind_columns),
+    ):
+        print("\n".join(peers.markdown(rows_, columns_)))
+        print()
     if not args.no_record:
         record = peers.RunRecord("obstacle_suite", {**vars(args)})
         record.add_table(
@@ -274,22 +258,14 @@ def main() -> None:
             ("median_ms", "p90_ms"),
         )
         record.add_table(
-            "obstacle_paths",
-            "Projection paths",
-            path_rows,
-            ("compiled", "median_ms"),
-            [("solver", "path", ""), ("tasks", "tasks", "d"), ("median_ms", "median [ms]", ".2f")],
+            "obstacle_paths", "Projection paths", path_rows, ("compiled", "median_ms"), path_columns
         )
         record.add_table(
             "obstacle_kinds",
             "Hard and soft obstacles",
             hard_rows,
             ("projection (hard)", "median_ms"),
-            [
-                ("solver", "solver", ""),
-                ("tasks", "tasks", "d"),
-                ("median_ms", "median [ms]", ".2f"),
-            ],
+            kind_columns,
         )
         print("recorded", record.save())
 

@@ -117,9 +117,11 @@ def test_a_time_limit_stops_the_python_loops(soft_reach: Task) -> None:
     result = solve(soft_reach, method="projection", time_limit=1e-9)
     assert result.status == "time_limit" and result.optimality > TOLERANCE
     assert result.limits_held(tol=0.0)
-    # The BFGS path checks the clock between its restarts (every 5 iterations).
+    # The BFGS path checks the clock between its restarts (every 5 iterations): the first
+    # start runs, and stops long before the unlimited solve does. Without the clock checks
+    # both would take the same iterations.
     full = solve(soft_reach, method="projection")
-    assert 1 <= result.iterations < full.iterations
+    assert 1 <= result.iterations < full.iterations, (result.iterations, full.iterations)
     assert result.objective < soft_reach.evaluate(soft_reach.initial).objective
 
 

@@ -450,6 +450,20 @@ def _firas(rho, rho_0, eta, rho_min):  # noqa: ANN001, ANN202
 
 
 @_jit
+def _row_gradient(normal, lr, ja, jb, scale, out):  # noqa: ANN001, ANN202
+    """Gradient of a row g = (margin - d) * scale into out (n,): the PSP gradient (eq. 20).
+
+    d's gradient is n^T ((1 - l) J_m1 + l J_m2) at the closest point (1 - l) m1 + l m2,
+    ja and jb the (6, n) Jacobians of m1 and m2, n the outward normal (3,).
+    """
+    nx, ny, nz = normal[0], normal[1], normal[2]
+    for a in range(out.shape[0]):
+        da = nx * ja[0, a] + ny * ja[1, a] + nz * ja[2, a]
+        db = nx * jb[0, a] + ny * jb[1, a] + nz * jb[2, a]
+        out[a] = -scale * ((1.0 - lr) * da + lr * db)
+
+
+@_jit
 def _add_rows(want_h, soft_only, model, rows, work, g, h):  # noqa: ANN001, ANN202
     r"""The rows' terms: value; gradient into g and Hessian into h.
 
@@ -490,10 +504,7 @@ def _add_rows(want_h, soft_only, model, rows, work, g, h):  # noqa: ANN001, ANN2
             ja = jb = pjac[pa[k]]
         else:
             ja = jb = pjac[pb[k]]
-        for a in range(n):
-            da = nx * ja[0, a] + ny * ja[1, a] + nz * ja[2, a]
-            db = nx * jb[0, a] + ny * jb[1, a] + nz * jb[2, a]
-            grad[r, a] = -scale[k] * ((1.0 - lr) * da + lr * db)
+        _row_gradient(normal[r], lr, ja, jb, scale[k], grad[r])
         if r >= count:
             continue
         if soft[r]:
@@ -1328,12 +1339,7 @@ def _restore(x, lo, hi, model, goals, rows, work, tolerance):  # noqa: ANN001, A
         for r in range(count):
             if soft[r] or gval[r] <= -1.0:
                 continue
-            lr = lamv[r]
-            ja, jb = pjac[pa[r]], pjac[pb[r]]
-            for a in range(n):
-                da = normal[r, 0] * ja[0, a] + normal[r, 1] * ja[1, a] + normal[r, 2] * ja[2, a]
-                db = normal[r, 0] * jb[0, a] + normal[r, 1] * jb[1, a] + normal[r, 2] * jb[2, a]
-                cons[m, a] = -scale[r] * ((1.0 - lr) * da + lr * db)
+            _row_gradient(normal[r], lamv[r], pjac[pa[r]], pjac[pb[r]], scale[r], cons[m])
             bound[m] = -1e-4 - gval[r]
             m += 1
         for a in range(n):

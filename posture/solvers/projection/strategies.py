@@ -86,6 +86,7 @@ def run_local(
     feasibility_first: bool = False,
     warm: bool = False,
     metric: str = "newton",
+    screen: bool = True,
 ) -> _Run:
     """One local solve from x0: the plain inner minimiser, or multipliers for hard goals.
 
@@ -93,7 +94,8 @@ def run_local(
     (:func:`posture.solvers.state.evaluation_lock`), since their goals and costs evaluate
     on ``human.data``. ``warm``: x0 is a previous solution (a warm start); with the Newton
     metric its basin is kept when the solve from it holds every hard constraint (see
-    :func:`_run_newton`).
+    :func:`_run_newton`). ``screen``: an obstacle task off the fused path is first screened
+    from x0 (:func:`_screened`); False when the caller already screened this start.
     """
     fused = compile_task(problem.task, problem.full(x0))
     if fused is not None:
@@ -102,7 +104,7 @@ def run_local(
         )
         status = res.status if feasible else "infeasible"
         return _Run(res.x, status, feasible, iterations, fused.evaluations, outer)
-    if problem.task.obstacles and not problem.task.constraints:
+    if screen and problem.task.obstacles and not problem.task.constraints:
         run = _screened(problem, x0, max_iterations, gtol, feasibility_first)
         if run is not None:
             return run
@@ -369,6 +371,8 @@ def _solve_projection(task: Task, q0: np.ndarray, options: ProjectionOptions, t0
                 feasibility_first=tried > 1,
                 warm=(warm and tried == 1) or continued,
                 metric=options.metric,
+                # x0 was screened above, and an obstacle acted at that minimum.
+                screen=tried > 1,
             )
         total_iterations += run.iterations
         total_evaluations += run.evaluations
